@@ -1,0 +1,257 @@
+"""The plugin API: what a target, a sensor and a model extension must provide.
+
+A plugin is a class (or, for model extensions, an object) registered under an
+entry-point group (see ``motorlab.registry``). The host knows plugins only
+through the interfaces in this module. ``motorlab.checks`` holds the
+conformance checkers (`check_target`, `check_sensor`) a third party runs on
+its own plugin.
+
+Times handed to plugins are seconds (float) on the *trial clock*: 0 at the
+start of the trial's motion phase, derived from the session clock by the
+scheduler. Sensor events carry integer session-clock nanoseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Sequence
+
+
+# ---------------------------------------------------------------------------
+# Declared parameters
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Param:
+    """One declared parameter of a plugin: the host validates protocols against it.
+
+    ``kind`` is one of "float", "int", "bool", "str", "choice", "path",
+    "floats" (a list of numbers). ``low``/``high`` are inclusive bounds for
+    numbers; ``choices`` the valid values for "choice".
+    """
+
+    name: str
+    default: Any
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    kind: str = "float"
+    choices: tuple[Any, ...] = ()
+    doc: str = ""
+
+    def describe_valid(self) -> str:
+        """Human-readable statement of the valid values, for error messages."""
+        if self.kind == "choice":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind == "bool":
+            return "true or false"
+        if self.kind in ("str", "path"):
+            return "a string" + (" naming an existing file" if self.kind == "path" else "")
+        rng = []
+        if self.low is not None:
+            rng.append(f">= {self.low:g}")
+        if self.high is not None:
+            rng.append(f"<= {self.high:g}")
+        what = "an integer" if self.kind == "int" else "a finite number"
+        if self.kind == "floats":
+            what = "a list of finite numbers"
+        unit = f" ({self.unit})" if self.unit else ""
+        return what + (" " + " and ".join(rng) if rng else "") + unit
+
+    def check(self, value: Any) -> str | None:
+        """Return None if ``value`` is valid, else a short reason."""
+        k = self.kind
+        if k == "bool":
+            return None if isinstance(value, bool) else "not a boolean"
+        if k in ("str", "path"):
+            return None if isinstance(value, str) else "not a string"
+        if k == "choice":
+            return None if value in self.choices else "not a valid choice"
+        if k == "floats":
+            if not isinstance(value, (list, tuple)):
+                return "not a list"
+            for v in value:
+                r = _check_number(v, self.low, self.high, integer=False)
+                if r:
+                    return r
+            return None
+        return _check_number(value, self.low, self.high, integer=(k == "int"))
+
+
+def _check_number(value: Any, low: float | None, high: float | None, integer: bool) -> str | None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return "not a number"
+    if integer and not (isinstance(value, int) or float(value).is_integer()):
+        return "not an integer"
+    if not math.isfinite(value):
+        return "not finite"
+    if low is not None and value < low:
+        return "below the minimum"
+    if high is not None and value > high:
+        return "above the maximum"
+    return None
+
+
+def defaults(params: Sequence[Param]) -> dict[str, Any]:
+    return {p.name: p.default for p in params}
+
+
+# ---------------------------------------------------------------------------
+# Targets
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A hittable element of a target, in projector pixels.
+
+    ``id`` is the element's name ("plate1".."plate5", "activator", ...),
+    ``x, y`` its centre, ``radius`` its hit radius.
+    """
+
+    id: str
+    x: float
+    y: float
+    radius: float
+    active: bool = True
+
+
+@dataclass(frozen=True)
+class HitResult:
+    """Result of testing a point against a target at a (possibly past) time."""
+
+    target_id: str | None  # which element was hit, None for a miss
+    miss_distance_px: float  # distance to the nearest active element's edge (<= 0 inside)
+    nearest_id: str | None  # nearest active element, hit or not
+    t: float  # the trial time the test was made against
+
+
+class Target(ABC):
+    """A simulated, reactive target.
+
+    Life cycle per trial: ``reset(params, seed)`` -> ``step(t)`` at each frame
+    with increasing trial times -> ``apply_hit`` for resolved hits ->
+    ``finished()`` tells when every element is down.
+    """
+
+    name: ClassVar[str]
+    version: ClassVar[str]
+    parameters: ClassVar[tuple[Param, ...]]
+    # Message topics the target logs through ``state()`` and their JSON Schemas.
+    state_schema: ClassVar[dict[str, Any]] = {"type": "object"}
+
+    @abstractmethod
+    def reset(self, params: dict[str, Any], seed: int) -> None:
+        """Start a new trial at rest with the given (validated) parameters."""
+
+    @abstractmethod
+    def step(self, t: float) -> None:
+        """Advance the simulation to trial time ``t`` (seconds, non-decreasing)."""
+
+    @abstractmethod
+    def state(self) -> dict[str, Any]:
+        """A JSON-serialisable snapshot of the current state (logged every step)."""
+
+    @abstractmethod
+    def shapes(self, t: float | None = None) -> list[Shape]:
+        """Hittable elements in projector pixels, now or at a past trial time."""
+
+    @abstractmethod
+    def hit_test(self, x: float, y: float, t: float) -> HitResult:
+        """Test a point (projector px) against the target as it was at time ``t``."""
+
+    @abstractmethod
+    def apply_hit(self, target_id: str, t: float) -> None:
+        """Register a hit on ``target_id`` that happened at trial time ``t``."""
+
+    @abstractmethod
+    def finished(self) -> bool:
+        """True when the end condition "all elements down" holds."""
+
+    @abstractmethod
+    def render(self, surface: Any, t: float) -> None:
+        """Draw the target at time ``t`` on a pygame surface (projector pixels)."""
+
+
+# ---------------------------------------------------------------------------
+# Sensors
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class SensorEvent:
+    """One event from a sensor.
+
+    ``kind`` is e.g. "hit", "spot", "frame", "truth", "status". ``t_ns`` is the
+    event's time on the session clock (for a hit: its estimated occurrence,
+    latency-compensated), ``t_device_ns`` the device's own timestamp when it
+    has one, ``t_arrival_ns`` when the host received it.
+    """
+
+    kind: str
+    t_ns: int
+    data: dict[str, Any] = field(default_factory=dict)
+    t_device_ns: int | None = None
+    t_arrival_ns: int | None = None
+
+
+@dataclass
+class SensorHealth:
+    ok: bool
+    reason: str = ""
+    last_frame_ns: int | None = None  # session time of the newest frame, for stall detection
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class SensorContext:
+    """What the host tells a sensor about the rig.
+
+    ``target_view(t_s)`` returns the target's shapes at a trial time; only
+    simulated sensors (the synthetic shooter) may use it.
+    ``trial_time_s(t_ns)`` converts session ns to trial seconds.
+    """
+
+    clock: Any  # motorlab.clock.SessionClock
+    projector_size: tuple[int, int] = (1280, 720)
+    seed: int = 0
+    target_view: Any = None
+    trial_time_s: Any = None
+    calibration: dict[str, Any] | None = None
+
+
+class Sensor(ABC):
+    """A source of timestamped events (hits, spots, frames...).
+
+    Sensors run in their own thread(s) between ``start`` and ``stop``;
+    ``poll`` is called from the main loop and must not block.
+    """
+
+    name: ClassVar[str]
+    version: ClassVar[str]
+    settings: ClassVar[tuple[Param, ...]]
+
+    @abstractmethod
+    def configure(self, settings: dict[str, Any], context: SensorContext) -> None: ...
+
+    @abstractmethod
+    def start(self) -> None: ...
+
+    @abstractmethod
+    def stop(self) -> None: ...
+
+    @abstractmethod
+    def poll(self) -> list[SensorEvent]:
+        """Events since the last poll, oldest first. Never blocks."""
+
+    @abstractmethod
+    def health(self) -> SensorHealth: ...
+
+    def begin_trial(self, trial_index: int, t0_ns: int) -> None:  # optional hook
+        """Called when a trial's motion phase starts at session time ``t0_ns``."""
+
+    def end_trial(self) -> None:  # optional hook
+        """Called when a trial ends."""

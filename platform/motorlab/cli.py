@@ -1,0 +1,72 @@
+"""The `platform` command.
+
+Subcommands are found through the ``motorlab.commands`` entry-point group;
+each entry point is a ``register(subparsers)`` function that adds its parser
+and sets ``func`` (returning an exit code). Exit codes (shared/spec/cli.md):
+0 success, 2 bad input (one paragraph on stderr, no traceback), 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import textwrap
+from importlib.metadata import entry_points
+
+from . import __version__
+from .errors import BadInput
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse exits 2 on bad options already; keep its message one paragraph."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="platform",
+        description="Experiment platform for motor-control studies on reactive moving targets.",
+    )
+    parser.add_argument("--version", action="version", version=f"platform (motorlab) {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    broken: list[str] = []
+    for ep in sorted(entry_points(group="motorlab.commands"), key=lambda e: e.name):
+        try:
+            ep.load()(sub)
+        except Exception as exc:  # one broken plugin must not take the whole CLI down
+            broken.append(f"{ep.name} ({ep.value}): {type(exc).__name__}: {exc}")
+    parser.set_defaults(_broken_commands=broken)
+    return parser
+
+
+def fail_bad_input(message: str) -> int:
+    text = " ".join(str(message).split("\n")) if "\n" not in str(message).strip() else str(message)
+    print("error: " + textwrap.fill(text, width=100) if "\n" not in text else "error: " + text, file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        for b in args._broken_commands:
+            print(f"warning: command plugin failed to load: {b}", file=sys.stderr)
+        return 2
+    try:
+        rc = args.func(args)
+    except BadInput as exc:
+        return fail_bad_input(str(exc))
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return int(rc or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,407 @@
+"""Equations of motion of the Death Star: a time-varying double pendulum.
+
+This is the one set of equations the whole project uses: the real-time
+target plugin, batch sweeps, `platform simulate` and the model-discrepancy
+fits of `platform diagnose` all call :func:`accelerations` through
+:func:`simulate`. Everything is vectorised over a leading "trial" axis of
+length N, so a single trial is just N = 1 and batch and single runs share
+every line of arithmetic.
+
+Coordinates (paper Fig. 2, shared/spec/measured-data.md): hinge pivot at the
+origin, x right, y up, alpha = 2 pi / 5,
+
+    x_st = -L2 cos(th2)              y_st = -L2 sin(th2)
+    x_i  = x_st - L1 sin(phi_i)      y_i  = y_st + L1 cos(phi_i),   phi_i = th1 + (i-1) alpha
+
+Lagrangian (paper Eqs. 4-8, derived here, not transcribed from Eq. 14):
+
+    T = 1/2 (J_st + L1^2 P0) th1'^2 + 1/2 L2^2 (P3 + m_arm/3) th2'^2 + L1 L2 P2 th1' th2'
+    V = -g L2 sin(th2) (P3 + m_arm/2) + g L1 sum_i m_i cos(phi_i)
+
+with P0 = sum m_i, P1 = sum m_i cos(phi_i - th2), P2 = sum m_i sin(phi_i - th2),
+P3 = P0 + m_st, P4 = sum m_i sin(phi_i). Using dP2/dth1 = P1 and
+dP2/dth2 = -P1, Lagrange's equations reduce to
+
+    [J_st + L1^2 P0    L1 L2 P2          ] [th1'']   [Q1 + g L1 P4 + L1 L2 P1 th2'^2                    ]
+    [L1 L2 P2          L2^2 (P3+m_arm/3) ] [th2''] = [Q2 + g L2 cos(th2) (P3 + m_arm/2) - L1 L2 P1 th1'^2]
+
+Generalised forces (paper Eq. 3 as printed, plus the spec's Coulomb term):
+
+    Q1 = -b1 th1' - tau_c1 tanh(th1' / eps)
+    Q2 = -(b1 + b2) th2' - tau_c2 tanh(th2' / eps),   eps = 0.01 rad/s
+
+Differences from the printed Eq. 14 (documented in plugins/deathstar/README.md):
+the printed version swaps P1 and P2 in the coupling terms, uses (b1 + b2) on
+th1 and b2 on th2 (Eq. 3 says the reverse), drops J_st from the th1 row's
+coupling denominator and misplaces one dL/dth term. Its velocity-product
+terms also do not reduce to the single P1 th2'^2 / P1 th1'^2 terms above,
+which follow from dP2/dth = +-P1.
+
+A plate's mass changes at its departure time (shot heard + delay). With a
+finite departure ramp the mass falls linearly; the departing mass leaves with
+its own velocity, so no thrust term m_dot * q' appears (the instant drop is
+the ramp's zero-length limit, and keeps velocities continuous).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+ALPHA = 2.0 * math.pi / 5.0
+N_PLATES = 5
+COULOMB_EPS = 0.01  # rad/s, fixed by shared/spec/measured-data.md
+
+# Paper Table 1 plus the shot-to-departure delay of Section 3.
+TABLE1 = {
+    "L1": 0.73,
+    "L2": 0.80,
+    "b1": 1.03,
+    "b2": 1.03,
+    "m_st": 24.45,
+    "m_plate": 2.50,
+    "J_st": 1.26,
+    "g": 9.81,
+    "shot_to_departure_s": 0.1,
+}
+
+
+@dataclass(frozen=True)
+class StarParams:
+    """Physical parameters. Any field may be a float or an array of shape (N,).
+
+    The last four fields are the named model extensions of the spec; their
+    zero values give the paper's baseline model.
+    """
+
+    L1: Any = TABLE1["L1"]  # m, star arm length
+    L2: Any = TABLE1["L2"]  # m, hinge arm length
+    b1: Any = TABLE1["b1"]  # N m s, star bearing damping
+    b2: Any = TABLE1["b2"]  # N m s, hinge bearing damping
+    m_st: Any = TABLE1["m_st"]  # kg, star mass
+    m_plate: Any = TABLE1["m_plate"]  # kg, each plate
+    J_st: Any = TABLE1["J_st"]  # kg m^2, star inertia about its centre
+    g: Any = TABLE1["g"]  # m/s^2
+    shot_to_departure_s: Any = TABLE1["shot_to_departure_s"]  # s
+    tau_c1: Any = 0.0  # N m, Coulomb friction, star bearing
+    tau_c2: Any = 0.0  # N m, Coulomb friction, hinge bearing
+    arm_mass: Any = 0.0  # kg, hinge arm as a uniform rod
+    departure_time: Any = 0.0  # s, linear mass ramp length (0 = instant)
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any] | None = None, **overrides: Any) -> "StarParams":
+        merged = dict(values or {})
+        merged.update(overrides)
+        unknown = set(merged) - set(cls.names())
+        if unknown:
+            raise KeyError(f"unknown Death Star parameter(s) {sorted(unknown)}; valid: {list(cls.names())}")
+        return cls(**merged)
+
+    def with_(self, **changes: Any) -> "StarParams":
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {n: getattr(self, n) for n in self.names()}
+
+    def broadcast(self, n: int) -> "StarParams":
+        """Every field as a float array of shape (n,)."""
+        return StarParams(**{k: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for k, v in self.as_dict().items()})
+
+
+# ---------------------------------------------------------------------------
+# Kinematics
+# ---------------------------------------------------------------------------
+
+
+def plate_phases(theta1: np.ndarray) -> np.ndarray:
+    """phi_i = theta1 + (i-1) alpha, shape (..., 5)."""
+    return np.asarray(theta1)[..., None] + ALPHA * np.arange(N_PLATES)
+
+
+def positions(theta1, theta2, L1=TABLE1["L1"], L2=TABLE1["L2"]):
+    """Star centre (x, y) and plate centres (x (...,5), y (...,5)) in metres."""
+    theta1 = np.asarray(theta1, dtype=float)
+    theta2 = np.asarray(theta2, dtype=float)
+    L1 = np.asarray(L1, dtype=float)
+    L2 = np.asarray(L2, dtype=float)
+    x_st = -L2 * np.cos(theta2)
+    y_st = -L2 * np.sin(theta2)
+    phi = plate_phases(theta1)
+    x_p = x_st[..., None] - L1[..., None] * np.sin(phi) if L1.ndim else x_st[..., None] - L1 * np.sin(phi)
+    y_p = y_st[..., None] + L1[..., None] * np.cos(phi) if L1.ndim else y_st[..., None] + L1 * np.cos(phi)
+    return (x_st, y_st), (x_p, y_p)
+
+
+# ---------------------------------------------------------------------------
+# Dynamics
+# ---------------------------------------------------------------------------
+
+
+def _sums(theta1, theta2, masses):
+    phi = plate_phases(theta1)
+    rel = phi - np.asarray(theta2)[..., None]
+    P0 = masses.sum(axis=-1)
+    P1 = (masses * np.cos(rel)).sum(axis=-1)
+    P2 = (masses * np.sin(rel)).sum(axis=-1)
+    P4 = (masses * np.sin(phi)).sum(axis=-1)
+    C = (masses * np.cos(phi)).sum(axis=-1)
+    return P0, P1, P2, P4, C
+
+
+def accelerations(x: np.ndarray, masses: np.ndarray, p: StarParams) -> tuple[np.ndarray, np.ndarray]:
+    """(theta1'', theta2'') for states x (N,4) = [th1, th1', th2, th2'] and masses (N,5)."""
+    th1, w1, th2, w2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+    P0, P1, P2, P4, _ = _sums(th1, th2, masses)
+    P3 = P0 + p.m_st
+    L1L2 = p.L1 * p.L2
+    M11 = p.J_st + p.L1 * p.L1 * P0
+    M12 = L1L2 * P2
+    M22 = p.L2 * p.L2 * (P3 + p.arm_mass / 3.0)
+    Q1 = -p.b1 * w1 - p.tau_c1 * np.tanh(w1 / COULOMB_EPS)
+    Q2 = -(p.b1 + p.b2) * w2 - p.tau_c2 * np.tanh(w2 / COULOMB_EPS)
+    r1 = Q1 + p.g * p.L1 * P4 + L1L2 * P1 * w2 * w2
+    r2 = Q2 + p.g * p.L2 * np.cos(th2) * (P3 + p.arm_mass / 2.0) - L1L2 * P1 * w1 * w1
+    det = M11 * M22 - M12 * M12
+    a1 = (M22 * r1 - M12 * r2) / det
+    a2 = (M11 * r2 - M12 * r1) / det
+    return a1, a2
+
+
+def derivative(x: np.ndarray, masses: np.ndarray, p: StarParams) -> np.ndarray:
+    """dx/dt for states x (N,4)."""
+    a1, a2 = accelerations(x, masses, p)
+    return np.stack([x[..., 1], a1, x[..., 3], a2], axis=-1)
+
+
+def energy(x: np.ndarray, masses: np.ndarray, p: StarParams) -> np.ndarray:
+    """Total mechanical energy T + V (J), zero potential at the hinge pivot height."""
+    th1, w1, th2, w2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+    P0, P1, P2, P4, C = _sums(th1, th2, masses)
+    P3 = P0 + p.m_st
+    T = 0.5 * (p.J_st + p.L1**2 * P0) * w1**2 + 0.5 * p.L2**2 * (P3 + p.arm_mass / 3.0) * w2**2 + p.L1 * p.L2 * P2 * w1 * w2
+    V = -p.g * p.L2 * np.sin(th2) * (P3 + p.arm_mass / 2.0) + p.g * p.L1 * C
+    return T + V
+
+
+REST_STATE = np.array([0.0, 0.0, math.pi / 2.0, 0.0])
+
+
+# ---------------------------------------------------------------------------
+# Plate schedule: when each plate's mass changes
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class PlateSchedule:
+    """Departure start times (N,5) (inf = never) and ramp lengths (N,) in seconds."""
+
+    departures: np.ndarray
+    ramp: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.departures.shape[0]
+
+    def masses(self, m_plate: np.ndarray, t_stage: np.ndarray, t_mid: np.ndarray) -> np.ndarray:
+        """Plate masses (N,5). Instant drops are decided at the sub-step midpoint,
+        so a sub-step that ends exactly on a departure still uses the old mass."""
+        ramp = self.ramp[:, None]
+        dep = self.departures
+        instant = (t_mid[:, None] < dep).astype(float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ramped = np.clip((dep + ramp - t_stage[:, None]) / np.where(ramp > 0, ramp, 1.0), 0.0, 1.0)
+        frac = np.where(ramp > 0, ramped, instant)
+        return m_plate[:, None] * frac
+
+    def breakpoints(self) -> np.ndarray:
+        """Sorted times (N, K) where the right-hand side changes form; inf-padded."""
+        ends = np.where(self.ramp[:, None] > 0, self.departures + self.ramp[:, None], np.inf)
+        bps = np.concatenate([self.departures, ends], axis=1)
+        return np.sort(bps, axis=1)
+
+
+def departure_times(shots: Iterable[tuple[float, int]], delay: float, first_at_zero: bool = True) -> np.ndarray:
+    """Departure time of each of the 5 plates from heard shots ``(t, plate)``.
+
+    A plate leaves ``delay`` after its shot is heard. By the measured-data
+    convention the first shot (plate 4) defines t = 0: it leaves at 0
+    whatever the delay. Plates never shot get ``inf``.
+    """
+    dep = np.full(N_PLATES, np.inf)
+    shots = sorted((float(t), int(pl)) for t, pl in shots)
+    for k, (t, plate) in enumerate(shots):
+        if not 1 <= plate <= N_PLATES:
+            raise ValueError(f"plate number {plate} outside 1..{N_PLATES}")
+        when = 0.0 if (k == 0 and first_at_zero) else t + delay
+        if np.isfinite(dep[plate - 1]):
+            raise ValueError(f"plate {plate} is shot twice (at {dep[plate - 1]:.4f} s and again)")
+        dep[plate - 1] = when
+    return dep
+
+
+# ---------------------------------------------------------------------------
+# Integrators
+# ---------------------------------------------------------------------------
+
+
+def _heun(f, x, t, h):
+    k1 = f(x, t, t)
+    k2 = f(x + h[:, None] * k1, t + h, t)
+    return x + 0.5 * h[:, None] * (k1 + k2), k1
+
+
+def _rk4(f, x, t, h):
+    hh = h[:, None]
+    k1 = f(x, t, t)
+    k2 = f(x + 0.5 * hh * k1, t + 0.5 * h, t)
+    k3 = f(x + 0.5 * hh * k2, t + 0.5 * h, t)
+    k4 = f(x + hh * k3, t + h, t)
+    return x + hh / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), k1
+
+
+INTEGRATORS = {"rk4": _rk4, "heun": _heun}
+# rk4 at 1/240 s is ~5e-10 rad RMS from the DOP853 reference over 5 s (1/60 s: ~1e-7).
+DEFAULT_DT = {"rk4": 1.0 / 240.0, "heun": 1.0 / 60.0}
+DEFAULT_INTEGRATOR = "rk4"
+
+
+class Diverged(RuntimeError):
+    """The state became non-finite: the step is too large or a parameter is unphysical."""
+
+
+def _hermite(x0, f0, x1, f1, h, s):
+    """Cubic Hermite interpolation at fraction s in [0,1] of a step of length h (arrays (N,))."""
+    s = s[:, None]
+    hh = h[:, None]
+    h00 = 2 * s**3 - 3 * s**2 + 1
+    h10 = s**3 - 2 * s**2 + s
+    h01 = -2 * s**3 + 3 * s**2
+    h11 = s**3 - s**2
+    return h00 * x0 + h10 * hh * f0 + h01 * x1 + h11 * hh * f1
+
+
+def simulate(
+    t_out: np.ndarray,
+    schedule: PlateSchedule,
+    params: StarParams,
+    x0: np.ndarray | None = None,
+    method: str = DEFAULT_INTEGRATOR,
+    dt: float | None = None,
+    event_timing: str = "exact",
+    on_diverge: str = "raise",
+) -> np.ndarray:
+    """Integrate N trials from x0 (N,4) (default: rest) and sample at t_out (M,).
+
+    The step grid is k*dt from t = 0; a step that contains a departure (or a
+    ramp end) is split there, so mass changes land exactly on their times
+    ("exact"). ``event_timing="frame"`` instead moves each change to the next
+    grid point, as the paper's 60 Hz simulator did. Samples between grid
+    points use cubic Hermite interpolation within the sub-step, which leaves
+    the integration scheme itself untouched.
+
+    Returns states (N, M, 4). Non-finite states raise :class:`Diverged`
+    (``on_diverge="raise"``) or are left as NaN for that trial ("nan").
+    """
+    if method not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {method!r}; valid: {sorted(INTEGRATORS)}")
+    step = INTEGRATORS[method]
+    dt = float(DEFAULT_DT[method] if dt is None else dt)
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"step dt must be a positive finite number of seconds, got {dt!r}")
+    t_out = np.asarray(t_out, dtype=float)
+    if t_out.ndim != 1 or t_out.size == 0 or np.any(np.diff(t_out) < 0) or t_out[0] < 0:
+        raise ValueError("t_out must be a non-empty, non-decreasing array of times >= 0")
+    n = schedule.n
+    p = params.broadcast(n)
+    x = np.tile(REST_STATE, (n, 1)) if x0 is None else np.array(np.broadcast_to(x0, (n, 4)), dtype=float)
+
+    if event_timing == "frame":
+        dep = np.where(np.isfinite(schedule.departures), np.ceil(schedule.departures / dt - 1e-9) * dt, np.inf)
+        schedule = PlateSchedule(dep, schedule.ramp)
+    elif event_timing != "exact":
+        raise ValueError(f"event_timing must be 'exact' or 'frame', got {event_timing!r}")
+
+    def f(xs, t_stage, t_start):
+        # t_start is the sub-step start; with h known per call we pass the
+        # midpoint through the closure variable below.
+        return derivative(xs, schedule.masses(p.m_plate, t_stage, t_mid_holder[0]), p)
+
+    t_mid_holder = [np.zeros(n)]
+    bps = schedule.breakpoints()
+    ptr = (bps <= 0.0).sum(axis=1)  # breakpoints at or before t = 0 have happened
+    bps = np.concatenate([bps, np.full((n, 1), np.inf)], axis=1)
+    rows = np.arange(n)
+
+    out = np.full((n, t_out.size, 4), np.nan)
+    j0 = int(np.searchsorted(t_out, 0.0, side="right"))  # samples at t = 0 are the initial state
+    out[:, :j0] = x[:, None, :]
+    n_steps = int(math.ceil(float(t_out[-1]) / dt - 1e-9))
+    t = np.zeros(n)
+    for k in range(n_steps):
+        t_next = (k + 1) * dt
+        j1 = int(np.searchsorted(t_out, t_next + 1e-12, side="right"))  # samples in (t_k, t_next]
+        while True:
+            bp_next = bps[rows, ptr]
+            stop = np.minimum(bp_next, t_next)
+            h = stop - t
+            if not np.any(h > 0):
+                break
+            t_mid_holder[0] = t + 0.5 * h
+            x_new, f0 = step(f, x, t, h)
+            f1 = None
+            for j in range(j0, j1):
+                s_time = t_out[j]
+                inside = (t < s_time - 1e-12) & (s_time <= stop + 1e-12)
+                if not inside.any():
+                    continue
+                on_end = np.abs(stop - s_time) <= 1e-12
+                if np.all(on_end[inside]):
+                    out[inside, j] = x_new[inside]
+                    continue
+                if f1 is None:
+                    f1 = f(x_new, stop, t)
+                frac = np.clip((s_time - t) / np.where(h > 0, h, 1.0), 0.0, 1.0)
+                val = np.where(on_end[:, None], x_new, _hermite(x, f0, x_new, f1, h, frac))
+                out[inside, j] = val[inside]
+            x = x_new
+            t = stop
+            reached = (bps[rows, ptr] <= t) & np.isfinite(bps[rows, ptr])
+            while np.any(reached):
+                ptr = ptr + reached
+                reached = (bps[rows, ptr] <= t) & np.isfinite(bps[rows, ptr])
+            if np.all(t >= t_next):
+                break
+        j0 = j1
+        if not np.all(np.isfinite(x)):
+            bad = ~np.all(np.isfinite(x), axis=1)
+            if on_diverge == "raise":
+                raise Diverged(
+                    f"state became non-finite by t = {t_next:.4f} s (trial(s) {np.flatnonzero(bad)[:5].tolist()}); "
+                    f"try a smaller step than dt = {dt:g} s or check the parameters"
+                )
+            x[bad] = np.nan
+        if j0 >= t_out.size:
+            break
+    return out
+
+
+def simulate_events(
+    shots: Iterable[tuple[float, int]],
+    t_out: np.ndarray,
+    params: StarParams | None = None,
+    method: str = DEFAULT_INTEGRATOR,
+    dt: float | None = None,
+    event_timing: str = "exact",
+) -> np.ndarray:
+    """One trial from heard shots ``(t, plate)`` (measured-data convention). Returns (M, 4)."""
+    params = params or StarParams()
+    dep = departure_times(shots, float(params.shot_to_departure_s))
+    sched = PlateSchedule(dep[None, :], np.array([float(params.departure_time)]))
+    return simulate(t_out, sched, params, method=method, dt=dt, event_timing=event_timing)[0]
