@@ -255,3 +255,28 @@ class Sensor(ABC):
 
     def end_trial(self) -> None:  # optional hook
         """Called when a trial ends."""
+
+
+# ---------------------------------------------------------------------------
+# Model extensions (causes of model/data mismatch that `platform diagnose` can name)
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ModelExtension:
+    """A named, parameterised change to a target's model.
+
+    ``apply(base, values)`` returns the target's model parameters with the
+    extension's parameter ``values`` (by name) applied; for the Death Star,
+    ``base`` and the result are ``deathstar.dynamics.StarParams``. Each
+    ``Param`` gives bounds (``low``/``high``) and a starting value
+    (``default``) for fitting. The generic fitting machinery knows no target
+    by name: it asks the extension's ``target`` for how to simulate a trial.
+    """
+
+    name: str
+    target: str
+    parameters: tuple[Param, ...]
+    description: str
+    apply: Any  # Callable[[base, dict[str, float]], base]
+    version: str = "1"
