@@ -26,7 +26,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """Build the parser; with ``only``, import just that subcommand's module
+    (start-up stays fast however heavy the other commands' imports are)."""
     parser = _Parser(
         prog="platform",
         description="Experiment platform for motor-control studies on reactive moving targets.",
@@ -34,7 +36,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"platform (motorlab) {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     broken: list[str] = []
-    for ep in sorted(entry_points(group="motorlab.commands"), key=lambda e: e.name):
+    eps = sorted(entry_points(group="motorlab.commands"), key=lambda e: e.name)
+    if only is not None and any(ep.name == only for ep in eps):
+        eps = [ep for ep in eps if ep.name == only]
+    for ep in eps:
         try:
             ep.load()(sub)
         except Exception as exc:  # one broken plugin must not take the whole CLI down
@@ -51,7 +56,13 @@ def fail_bad_input(message: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(only=first)
+    broken = parser.get_default("_broken_commands")
+    if first is not None and any(b.startswith(first + " (") for b in broken):
+        print(f"error: the '{first}' command failed to load: {broken[0]}", file=sys.stderr)
+        return 1
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
