@@ -1,0 +1,189 @@
+"""Reading session logs, torn or whole.
+
+A log whose writer died has no footer and usually a torn last chunk.
+``mcap.reader.make_reader`` refuses such a file; ``StreamReader`` yields
+every complete record and then raises at the torn end, which we catch.
+Everything here therefore works on complete and torn files alike.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any, Iterator
+
+from mcap.exceptions import InvalidMagic
+from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from ..errors import BadInput
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass
+class Salvage:
+    """Every complete record of a (possibly torn) MCAP file, in file order."""
+
+    path: str
+    header: Header | None = None
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: list[Message] = field(default_factory=list)
+    metadata: list[Metadata] = field(default_factory=list)
+    attachments: list[Attachment] = field(default_factory=list)
+    complete: bool = False  # True when the footer was reached
+    torn_reason: str = ""
+
+    def topic(self, msg: Message) -> str:
+        return self.channels[msg.channel_id].topic
+
+    def decoded(self, topic: str | None = None) -> Iterator[tuple[str, int, dict[str, Any]]]:
+        """(topic, log_time_ns, decoded JSON) for every message, optionally of one topic."""
+        for m in self.messages:
+            t = self.channels[m.channel_id].topic
+            if topic is None or t == topic:
+                yield t, m.log_time, json.loads(m.data)
+
+    def metadata_dict(self, name: str) -> dict[str, str] | None:
+        for md in self.metadata:
+            if md.name == name:
+                return dict(md.metadata)
+        return None
+
+
+def _check_is_mcap(path: str) -> None:
+    if not os.path.exists(path):
+        raise BadInput(f"{path}: no such file")
+    if os.path.isdir(path):
+        raise BadInput(f"{path}: is a directory, expected an .mcap file")
+    with open(path, "rb") as fh:
+        head = fh.read(len(MCAP_MAGIC))
+    if head != MCAP_MAGIC:
+        raise BadInput(f"{path}: not an MCAP file (it does not start with the MCAP magic bytes); expected a session log written by `platform run`")
+
+
+def salvage(path: str | os.PathLike) -> Salvage:
+    """Read every complete record; stop quietly at a torn end. BadInput if not MCAP."""
+    path = os.fspath(path)
+    _check_is_mcap(path)
+    out = Salvage(path=path)
+    size = os.path.getsize(path)
+    with open(path, "rb") as fh:
+        # A torn length field can claim gigabytes; nothing real is larger than the file.
+        reader = StreamReader(fh, record_size_limit=max(size, 1024))
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Message):
+                    if rec.channel_id in out.channels:
+                        out.messages.append(rec)
+                elif isinstance(rec, Schema):
+                    out.schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    out.channels[rec.id] = rec
+                elif isinstance(rec, Metadata):
+                    out.metadata.append(rec)
+                elif isinstance(rec, Attachment):
+                    out.attachments.append(rec)
+                elif isinstance(rec, Header):
+                    out.header = rec
+                elif isinstance(rec, Footer):
+                    out.complete = True
+        except InvalidMagic as exc:
+            if out.header is None:
+                raise BadInput(f"{path}: not an MCAP file ({exc})") from exc
+            out.torn_reason = f"bad trailing magic: {exc}"
+        except Exception as exc:  # the torn end: EOF inside a record, bad length, bad chunk
+            out.torn_reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    return out
+
+
+@dataclass
+class RecoverySummary:
+    source: str
+    output: str
+    complete: bool
+    torn_reason: str
+    messages_per_topic: dict[str, int]
+    first_ns: int | None
+    last_ns: int | None
+    metadata: list[str]
+    attachments: list[str]
+    schemas: int
+    channels: int
+
+    @property
+    def messages(self) -> int:
+        return sum(self.messages_per_topic.values())
+
+
+def write_salvage(s: Salvage, out_path: str | os.PathLike) -> None:
+    """Write the salvaged records as a valid, indexed MCAP file (same schemas, channels, times)."""
+    from mcap.writer import CompressionType, Writer
+
+    with open(out_path, "wb") as fh:
+        w = Writer(fh, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+        w.start(profile=s.header.profile if s.header else "", library=(s.header.library if s.header else "") or "motorlab recover")
+        schema_ids = {sid: w.register_schema(sc.name, sc.encoding, sc.data) for sid, sc in s.schemas.items()}
+        channel_ids = {}
+        for cid, ch in s.channels.items():
+            channel_ids[cid] = w.register_channel(
+                topic=ch.topic, message_encoding=ch.message_encoding, schema_id=schema_ids.get(ch.schema_id, 0), metadata=dict(ch.metadata)
+            )
+        for md in s.metadata:
+            w.add_metadata(md.name, dict(md.metadata))
+        for a in s.attachments:
+            w.add_attachment(create_time=a.create_time, log_time=a.log_time, name=a.name, media_type=a.media_type, data=a.data)
+        for m in s.messages:
+            w.add_message(channel_ids[m.channel_id], log_time=m.log_time, data=m.data, publish_time=m.publish_time, sequence=m.sequence)
+        w.finish()
+
+
+def recover(src: str | os.PathLike, dst: str | os.PathLike) -> RecoverySummary:
+    """Rewrite ``src`` (possibly torn) into a valid MCAP file ``dst``; say what was saved."""
+    src, dst = os.fspath(src), os.fspath(dst)
+    if os.path.abspath(src) == os.path.abspath(dst):
+        raise BadInput(f"-o {dst}: the output must differ from the input (the input is the only copy of the data)")
+    s = salvage(src)
+    tmp = dst + ".tmp"
+    write_salvage(s, tmp)
+    os.replace(tmp, dst)
+    return summarise(s, dst)
+
+
+def summarise(s: Salvage, output: str = "") -> RecoverySummary:
+    counts = Counter(s.channels[m.channel_id].topic for m in s.messages)
+    times = [m.log_time for m in s.messages]
+    return RecoverySummary(
+        source=s.path,
+        output=output,
+        complete=s.complete,
+        torn_reason=s.torn_reason,
+        messages_per_topic=dict(sorted(counts.items())),
+        first_ns=min(times) if times else None,
+        last_ns=max(times) if times else None,
+        metadata=[m.name for m in s.metadata],
+        attachments=[a.name for a in s.attachments],
+        schemas=len(s.schemas),
+        channels=len(s.channels),
+    )
+
+
+def trial_events(s: Salvage) -> list[dict[str, Any]]:
+    """Decoded /trial messages in file order."""
+    return [msg for _, _, msg in s.decoded("/trial")]
+
+
+def finished_trials(s: Salvage) -> dict[int, dict[str, Any]]:
+    """trial_index -> its end/aborted event, for every trial whose end reached the file.
+
+    A trial counts as finished when its ``end`` or ``aborted`` event was
+    flushed; anything the salvage can read was flushed.
+    """
+    done: dict[int, dict[str, Any]] = {}
+    for ev in trial_events(s):
+        if ev.get("event") in ("end", "aborted"):
+            done[int(ev["trial_index"])] = ev
+    return done
