@@ -1,0 +1,263 @@
+"""Session logs to tidy pandas tables: ``load_session(path_or_paths)``.
+
+One table per topic, one row per message (``/target/shapes``: one row per
+shape per frame), nested JSON flattened to columns joined with ``_``
+(``outcome_plates_down``, ``data_x``); the target's state variables become
+columns of their own (``theta1``, ``masses_1`` .. ``masses_5``).
+
+Times: ``t`` is the message's log time on the session clock in seconds
+(``log_time_ns`` keeps the integer). A message field called ``t`` is the
+trial time and becomes ``t_trial``; device and arrival times (``t_ns``,
+``t_device_ns``, ``t_arrival_ns``, ...) stay integer nanoseconds in their
+own columns, never merged with the session clock.
+
+Several logs (or a directory of them) concatenate, with ``session`` and
+``participant`` columns in every table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import pandas as pd
+
+from motorlab.errors import BadInput
+
+from .decoding import LogRecords, parse_metadata_value, read_log
+
+NS_PER_S = 1_000_000_000
+
+# Topics with a documented meaning (docs/ARCHITECTURE.md); others load generically.
+SESSION, TRIAL, STATE, SHAPES, HITS, FRAMES, LOG = (
+    "/session", "/trial", "/target/state", "/target/shapes", "/hits", "/render/frames", "/log",
+)
+SENSOR_PREFIX = "/sensor/"
+KEY_COLUMNS = ["session", "participant"]
+
+
+@dataclass
+class SessionData:
+    """Tables of one or more session logs.
+
+    ``tables`` maps topic -> DataFrame; ``sessions`` has one row per log
+    (participant, protocol, wall time of zero, versions, torn, ...);
+    ``metadata`` maps session id -> metadata record name -> decoded values.
+    """
+
+    tables: dict[str, pd.DataFrame]
+    sessions: pd.DataFrame
+    metadata: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    attachments: dict[str, dict[str, bytes]] = field(default_factory=dict)
+
+    def __getitem__(self, topic: str) -> pd.DataFrame:
+        """The table of ``topic``; an empty table (with key columns) if nothing was logged on it."""
+        if topic in self.tables:
+            return self.tables[topic]
+        return pd.DataFrame(columns=KEY_COLUMNS + ["t", "log_time_ns"])
+
+    @property
+    def topics(self) -> list[str]:
+        return sorted(self.tables)
+
+    @property
+    def trials(self) -> pd.DataFrame:
+        return self[TRIAL]
+
+    @property
+    def hits(self) -> pd.DataFrame:
+        return self[HITS]
+
+    @property
+    def state(self) -> pd.DataFrame:
+        return self[STATE]
+
+    @property
+    def shapes(self) -> pd.DataFrame:
+        return self[SHAPES]
+
+    @property
+    def frames(self) -> pd.DataFrame:
+        return self[FRAMES]
+
+    def sensor(self, name: str, kind: str) -> pd.DataFrame:
+        return self[f"{SENSOR_PREFIX}{name}/{kind}"]
+
+    @property
+    def participants(self) -> list[str]:
+        return sorted(self.sessions["participant"].dropna().astype(str).unique())
+
+
+def load_session(path_or_paths: str | Path | Iterable[str | Path]) -> SessionData:
+    """Open one session log, several, or a directory of them, into tidy tables.
+
+    A torn log (writer killed: no footer, a torn last chunk) loads everything
+    that is complete; ``sessions["torn"]`` says so.
+    """
+    paths = _expand(path_or_paths)
+    logs = [read_log(p) for p in paths]
+    ids = _session_ids(logs)
+    per_topic: dict[str, list[pd.DataFrame]] = {}
+    session_rows, metadata, attachments = [], {}, {}
+    for log, sid in zip(logs, ids):
+        meta = {name: {k: parse_metadata_value(k, v) for k, v in rec.items()} for name, rec in log.metadata.items()}
+        participant = _participant(meta, log)
+        metadata[sid] = meta
+        attachments[sid] = dict(log.attachments)
+        session_rows.append(_session_row(sid, participant, log, meta))
+        for topic, frame in _topic_frames(log).items():
+            _insert_key(frame, "participant", participant)
+            _insert_key(frame, "session", sid)
+            per_topic.setdefault(topic, []).append(frame)
+    tables = {t: pd.concat(fs, ignore_index=True) if len(fs) > 1 else fs[0] for t, fs in per_topic.items()}
+    return SessionData(tables=tables, sessions=pd.DataFrame(session_rows), metadata=metadata, attachments=attachments)
+
+
+def _insert_key(frame: pd.DataFrame, name: str, value) -> None:
+    """Put a key column first; a message's own field of that name wins where present."""
+    if name in frame.columns:
+        own = frame.pop(name)
+        frame.insert(0, name, own.where(own.notna(), value))
+    else:
+        frame.insert(0, name, value)
+
+
+def _expand(path_or_paths) -> list[Path]:
+    items = [path_or_paths] if isinstance(path_or_paths, (str, Path)) else list(path_or_paths)
+    if not items:
+        raise BadInput("no session logs given; pass one or more .mcap files or a directory holding them")
+    paths: list[Path] = []
+    for item in items:
+        p = Path(item)
+        if p.is_dir():
+            found = sorted(p.rglob("*.mcap"))
+            if not found:
+                raise BadInput(f"{p}: directory holds no .mcap session logs")
+            paths.extend(found)
+        else:
+            paths.append(p)
+    return paths
+
+
+def _session_ids(logs: list[LogRecords]) -> list[str]:
+    """A session id per log: the logged one if any, else the file name (made unique)."""
+    ids: list[str] = []
+    for log in logs:
+        meta = log.metadata.get("session", {})
+        sid = meta.get("session_id") or log.path.stem
+        base, n = sid, 2
+        while sid in ids:
+            sid, n = f"{base}~{n}", n + 1
+        ids.append(sid)
+    return ids
+
+
+def _participant(meta: dict, log: LogRecords) -> str | None:
+    value = meta.get("session", {}).get("participant")
+    if value is None:  # a log torn before its metadata: fall back on the /session or /trial messages
+        for m in log.messages:
+            if isinstance(m.data, dict) and m.data.get("participant") is not None:
+                value = m.data["participant"]
+                break
+    return None if value is None else str(value)
+
+
+def _session_row(sid: str, participant, log: LogRecords, meta: dict) -> dict[str, Any]:
+    session_meta = meta.get("session", {})
+    protocol = meta.get("protocol", {})
+    wall = session_meta.get("wall_time_of_zero_ns")
+    row: dict[str, Any] = {
+        "session": sid,
+        "participant": participant,
+        "path": str(log.path),
+        "protocol": _protocol_name(protocol),
+        "wall_time_of_zero_ns": wall,
+        "wall_time_of_zero": pd.to_datetime(wall, unit="ns", utc=True) if isinstance(wall, (int, float)) else pd.NaT,
+        "n_messages": len(log.messages),
+        "torn": log.torn,
+        "torn_reason": log.torn_reason,
+        "undecodable": log.undecodable,
+        "duration_s": (max(m.log_time_ns for m in log.messages) / NS_PER_S) if log.messages else 0.0,
+    }
+    for key, value in session_meta.items():
+        if key not in row and key not in ("participant", "session_id"):
+            row[key] = value
+    return row
+
+
+def _protocol_name(protocol: dict) -> str | None:
+    """The protocol's name from the resolved-protocol metadata, whatever key holds the JSON."""
+    for key in ("name", "protocol"):
+        if isinstance(protocol.get(key), str):
+            return protocol[key]
+    for value in protocol.values():
+        if isinstance(value, dict) and isinstance(value.get("name"), str):
+            return value["name"]
+    return None
+
+
+# ---------------------------------------------------------------------------
+# Messages -> rows
+# ---------------------------------------------------------------------------
+
+
+def _topic_frames(log: LogRecords) -> dict[str, pd.DataFrame]:
+    rows: dict[str, list[dict[str, Any]]] = {}
+    for m in log.messages:
+        base = {"t": m.log_time_ns / NS_PER_S, "log_time_ns": m.log_time_ns}
+        if not isinstance(m.data, dict):
+            rows.setdefault(m.topic, []).append({**base, "value": m.data})
+            continue
+        if m.topic == SHAPES:
+            rows.setdefault(m.topic, []).extend(_shape_rows(base, m.data))
+        elif m.topic == STATE:
+            rows.setdefault(m.topic, []).append({**base, **_state_row(m.data)})
+        else:
+            rows.setdefault(m.topic, []).append({**base, **_flatten(_rename_t(m.data))})
+    frames = {}
+    for topic, rs in rows.items():
+        frame = pd.DataFrame.from_records(rs)
+        # Chunks of a torn log may interleave; tables are in session-clock order.
+        frames[topic] = frame.sort_values("log_time_ns", kind="stable", ignore_index=True)
+    return frames
+
+
+def _rename_t(data: dict) -> dict:
+    """A message's own ``t`` is trial time; ``t`` in the tables is the session clock."""
+    if "t" in data and "t_trial" not in data:
+        data = dict(data)
+        data["t_trial"] = data.pop("t")
+    return data
+
+
+def _flatten(data: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and value:
+            out.update(_flatten(value, name + "_"))
+        else:
+            out[name] = value
+    return out
+
+
+def _state_row(data: dict) -> dict[str, Any]:
+    data = _rename_t(data)
+    state = data.get("state", {})
+    row = _flatten({k: v for k, v in data.items() if k != "state"})
+    if isinstance(state, dict):
+        for key, value in _flatten(state).items():
+            if isinstance(value, list) and all(isinstance(v, (int, float)) for v in value):
+                for i, v in enumerate(value, start=1):  # plates are numbered from 1, as in the paper
+                    row[f"{key}_{i}"] = v
+            else:
+                row[key] = value
+    return row
+
+
+def _shape_rows(base: dict, data: dict) -> list[dict[str, Any]]:
+    data = _rename_t(data)
+    frame_fields = _flatten({k: v for k, v in data.items() if k != "shapes"})
+    shapes = data.get("shapes") or []
+    return [{**base, **frame_fields, **_flatten(s)} for s in shapes if isinstance(s, dict)]
