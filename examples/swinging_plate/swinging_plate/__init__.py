@@ -1,0 +1,1 @@
+"""Example motorlab target plugin: a single plate on a damped pendulum."""

@@ -1,0 +1,153 @@
+"""Test helpers that third parties may use too.
+
+``ScriptedHitSensor`` is a deterministic hit source: it shoots the activator
+a fixed time after it appears, then shoots scheduled trial times, aiming at
+where the first active element *was* at that time (via
+``SensorContext.target_view``) and delivering each hit ``latency_s`` later,
+as a real camera does. It can also simulate a camera stall. It stands in for
+a real sensor in tests and headless demos.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from typing import Any
+
+from .api import Param, Sensor, SensorContext, SensorEvent, SensorHealth
+
+
+class ScriptedHitSensor(Sensor):
+    name = "scripted_hits"
+    version = "0.1.0"
+    settings = (
+        Param("activator_after_s", 0.2, "s", 0.0, 60.0, doc="shoot the activator this long after it appears"),
+        Param("hit_times_s", [0.3], "s", 0.0, 600.0, kind="floats", doc="trial times of the shots"),
+        Param("latency_s", 0.05, "s", 0.0, 1.0, doc="delivery delay after each shot (camera + processing)"),
+        Param("aim_lag_s", 0.0, "s", -1.0, 1.0, doc="aim where the element was this long before the shot (misses when large)"),
+        Param("frame_rate_hz", 120.0, "Hz", 1.0, 1000.0, doc="simulated camera frame rate (health.last_frame_ns)"),
+        Param("stall_trials", [], "", 0, 1_000_000, kind="floats", doc="trial indices during whose motion the camera stalls"),
+        Param("emit_frames", False, kind="bool", doc="also emit a 'frame' event per camera frame"),
+    )
+
+    def __init__(self) -> None:
+        self._s: dict[str, Any] = {}
+        self._ctx: SensorContext | None = None
+        self._events: collections.deque[SensorEvent] = collections.deque()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last_frame_ns: int | None = None
+        self._frames = 0
+        self._trial: int | None = None
+        self._t0_ns: int | None = None
+        self._pending: list[float] = []
+        self._activator_seen_ns: int | None = None
+        self._activator_done = False
+        self._stalled = False
+
+    def configure(self, settings: dict[str, Any], context: SensorContext) -> None:
+        s = {p.name: p.default for p in self.settings}
+        unknown = set(settings) - set(s)
+        if unknown:
+            raise ValueError(f"scripted_hits: unknown settings {sorted(unknown)}; valid: {sorted(s)}")
+        s.update(settings)
+        self._s = s
+        self._ctx = context
+
+    def start(self) -> None:
+        if self._ctx is None:
+            raise RuntimeError("scripted_hits: start() before configure()")
+        self._stop.clear()
+        self._stalled = False
+        self._thread = threading.Thread(target=self._run, name="scripted_hits", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    def poll(self) -> list[SensorEvent]:
+        with self._lock:
+            out = list(self._events)
+            self._events.clear()
+        return out
+
+    def health(self) -> SensorHealth:
+        ok = self._thread is not None and self._thread.is_alive()
+        return SensorHealth(ok=ok, reason="" if ok else "not running", last_frame_ns=self._last_frame_ns, stats={"frames": self._frames})
+
+    def begin_trial(self, trial_index: int, t0_ns: int) -> None:
+        with self._lock:
+            self._trial = trial_index
+            self._t0_ns = t0_ns
+            self._pending = sorted(float(t) for t in self._s["hit_times_s"])
+            self._stalled = trial_index in {int(x) for x in self._s["stall_trials"]}
+
+    def end_trial(self) -> None:
+        with self._lock:
+            self._trial = None
+            self._t0_ns = None
+            self._pending = []
+            self._activator_seen_ns = None
+            self._activator_done = False
+            self._stalled = False
+
+    # -- the sensor thread ---------------------------------------------------
+    def _emit(self, ev: SensorEvent) -> None:
+        with self._lock:
+            self._events.append(ev)
+
+    def _run(self) -> None:
+        ctx = self._ctx
+        assert ctx is not None
+        clock = ctx.clock
+        frame_ns = int(1e9 / self._s["frame_rate_hz"])
+        latency_ns = int(self._s["latency_s"] * 1e9)
+        next_frame = clock.now_ns()
+        while not self._stop.is_set():
+            now = clock.now_ns()
+            if now >= next_frame:
+                next_frame += frame_ns
+                if not self._stalled:
+                    self._last_frame_ns = now
+                    self._frames += 1
+                    if self._s["emit_frames"]:
+                        self._emit(SensorEvent("frame", now, {"frame": self._frames}, t_device_ns=now, t_arrival_ns=now))
+            if not self._stalled:
+                self._shoot(now, latency_ns)
+            time.sleep(0.001)
+
+    def _shoot(self, now: int, latency_ns: int) -> None:
+        ctx = self._ctx
+        view = ctx.target_view if ctx is not None else None
+        if view is None:
+            return
+        with self._lock:
+            t0, pending = self._t0_ns, self._pending
+        if t0 is None:
+            if self._activator_done:
+                return
+            act = [s for s in view(0.0) if s.id == "activator" and s.active]
+            if not act:
+                self._activator_seen_ns = None
+                return
+            if self._activator_seen_ns is None:
+                self._activator_seen_ns = now
+            shot_ns = self._activator_seen_ns + int(self._s["activator_after_s"] * 1e9)
+            if now >= shot_ns + latency_ns:
+                self._activator_done = True
+                a = act[0]
+                self._emit(SensorEvent("hit", shot_ns, {"x": a.x, "y": a.y, "aimed_at": "activator"}, t_arrival_ns=now))
+            return
+        while pending and now >= t0 + int(pending[0] * 1e9) + latency_ns:
+            t_shot = pending.pop(0)
+            aim_t = max(0.0, t_shot - self._s["aim_lag_s"])
+            live = [s for s in view(aim_t) if s.active and s.id != "activator"]
+            if not live:
+                continue
+            s = live[0]
+            self._emit(SensorEvent("hit", t0 + int(t_shot * 1e9), {"x": s.x, "y": s.y, "aimed_at": s.id}, t_arrival_ns=now))
