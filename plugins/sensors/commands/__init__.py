@@ -1,0 +1,1 @@
+"""CLI subcommands of the sensors plugin (`detect`, `calibrate`, `selftest`)."""
