@@ -1,0 +1,26 @@
+"""`platform report LOG.mcap [LOG2.mcap ...] -o DIR` (shared/spec/cli.md)."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "report",
+        help="per-trial summary tables (CSV) and figures (PNG) for session logs",
+        description="Write trials.csv (one row a trial), shots.csv, aggregates CSVs and figures for one or "
+        "more session logs (or directories of them). Torn logs load everything that is complete.",
+    )
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap", help="session log(s) or directories holding them")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="directory to write the report into")
+    p.add_argument("--parquet", action="store_true", help="also write every table to DIR/parquet/*.parquet")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..report import write_report  # imported here: pandas/matplotlib only when the command runs
+
+    written = write_report(args.logs, args.out, parquet=args.parquet)
+    print(f"wrote {len(written)} files to {args.out}:")
+    for path in written:
+        print(f"  {path}")
+    return 0

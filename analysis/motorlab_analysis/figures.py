@@ -1,0 +1,194 @@
+"""The paper's figures from session logs (matplotlib, headless Agg backend).
+
+Every function returns the Figure; the plotted arrays stay on the axes
+(``ax.lines``, ``ax.collections``) with labels saying what they are, so a
+test can check a figure was drawn from the right data.
+
+- :func:`plot_angles`: theta1 and theta2 against trial time with the shots
+  as circles on the curves (paper Figs. 5-7);
+- :func:`plot_plate_trajectories`: a trial's plate paths with the hit
+  locations (paper Fig. 10);
+- :func:`plot_hit_offsets`: hits in plate-centred coordinates;
+- :func:`plot_split_distributions`: split times by condition.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: figures are written to files, never shown
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+
+from motorlab.errors import BadInput  # noqa: E402
+
+from .loader import SHAPES, STATE, SessionData  # noqa: E402
+from .summary import hit_offsets, shot_table  # noqa: E402
+
+PLATE_COLOURS = plt.get_cmap("tab10").colors
+
+
+def pick_trial(data: SessionData, session: str | None = None, trial_index: int | None = None) -> tuple[str, int]:
+    """The (session, trial_index) to draw: as given, else the first non-practice trial with target motion."""
+    state = data[STATE]
+    if state.empty:
+        raise BadInput("the log holds no /target/state messages, so there is no trial motion to plot")
+    sessions = list(dict.fromkeys(state["session"]))
+    if session is None:
+        session = sessions[0]
+    elif session not in sessions:
+        raise BadInput(f"session {session!r} has no target motion; valid sessions: {', '.join(map(str, sessions))}")
+    indices = list(dict.fromkeys(state.loc[state["session"] == session, "trial_index"]))
+    if trial_index is not None:
+        if trial_index not in indices:
+            raise BadInput(f"trial {trial_index} of session {session!r} has no target motion; valid trials: {indices}")
+        return session, int(trial_index)
+    trials = data.trials
+    if "practice" in trials.columns:
+        practice = set(trials.loc[(trials["session"] == session) & (trials["practice"] == True), "trial_index"])  # noqa: E712
+        main = [i for i in indices if i not in practice]
+        if main:
+            return session, int(main[0])
+    return session, int(indices[0])
+
+
+def _trial_rows(frame: pd.DataFrame, session: str, trial_index: int) -> pd.DataFrame:
+    return frame[(frame["session"] == session) & (frame["trial_index"] == trial_index)].sort_values("t_trial")
+
+
+def _title(data: SessionData, session: str, trial_index: int) -> str:
+    trials = data.trials
+    row = trials[(trials["session"] == session) & (trials["trial_index"] == trial_index)]
+    bits = [f"{session}", f"trial {trial_index}"]
+    if not row.empty and "condition" in row.columns and pd.notna(row["condition"].iloc[0]):
+        bits.append(str(row["condition"].iloc[0]))
+    return ", ".join(bits)
+
+
+def plot_angles(data: SessionData, session: str | None = None, trial_index: int | None = None) -> Figure:
+    """Star angle theta1 and hinge angle theta2 against trial time, shots as circles (Figs. 5-7).
+
+    Lines are labelled ``theta1``/``theta2``; the shot markers ``theta1 shots``/``theta2 shots``
+    sit on the logged curves at the shots' trial times (linear interpolation between steps).
+    """
+    session, trial_index = pick_trial(data, session, trial_index)
+    state = _trial_rows(data[STATE], session, trial_index)
+    shots = shot_table(data)
+    shots = shots[(shots["session"] == session) & (shots["trial_index"] == trial_index)]
+    fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
+    t = state["t_trial"].to_numpy(float)
+    for name, colour in (("theta1", "tab:blue"), ("theta2", "tab:orange")):
+        if name not in state.columns:
+            continue
+        y = state[name].to_numpy(float)
+        ax.plot(t, y, color=colour, label=name)
+        ts = shots["t_trial"].to_numpy(float)
+        ax.plot(ts, np.interp(ts, t, y), "o", mfc="none", color=colour, ms=8, label=f"{name} shots")
+    ax.set_xlabel("trial time (s)")
+    ax.set_ylabel("angle (rad)")
+    ax.set_title(f"Target angles with shots: {_title(data, session, trial_index)}")
+    ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def plot_plate_trajectories(data: SessionData, session: str | None = None, trial_index: int | None = None) -> Figure:
+    """A trial's plate paths in projector px with where each shot landed (Fig. 10).
+
+    Left: each plate's centre path (line ``plateN``) while it was up, and the
+    shots (``hits on plateN`` filled dots, ``misses`` crosses). Right: each
+    plate's height (projector y) against trial time with the shot times.
+    """
+    session, trial_index = pick_trial(data, session, trial_index)
+    shapes = _trial_rows(data[SHAPES], session, trial_index)
+    shots = shot_table(data)
+    shots = shots[(shots["session"] == session) & (shots["trial_index"] == trial_index)]
+    fig, (ax_xy, ax_t) = plt.subplots(1, 2, figsize=(11, 5), layout="constrained")
+    plate_ids = sorted((i for i in shapes["id"].unique() if str(i).startswith("plate")), key=_plate_key)
+    for n, pid in enumerate(plate_ids):
+        track = shapes[(shapes["id"] == pid) & (shapes["active"].astype(bool))]
+        colour = PLATE_COLOURS[n % len(PLATE_COLOURS)]
+        ax_xy.plot(track["x"], track["y"], "-", color=colour, lw=1, label=pid)
+        ax_t.plot(track["t_trial"], track["y"], "-", color=colour, lw=1, label=pid)
+        mine = shots[shots["target_id"] == pid]
+        if len(mine):
+            ax_xy.scatter(mine["x"], mine["y"], s=50, color=colour, edgecolor="k", zorder=3, label=f"hits on {pid}")
+    misses = shots[~shots["hit"].astype(bool)]
+    if len(misses):
+        ax_xy.scatter(misses["x"], misses["y"], marker="x", s=50, color="k", zorder=3, label="misses")
+    for t in shots["t_trial"]:
+        ax_t.axvline(t, color="0.6", lw=0.8, ls="--")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.invert_yaxis()  # projector y points down
+    ax_xy.set_xlabel("x (projector px)")
+    ax_xy.set_ylabel("y (projector px)")
+    ax_xy.set_title(f"Plate paths and hits: {_title(data, session, trial_index)}")
+    ax_xy.legend(loc="best", fontsize="x-small", ncols=2)
+    ax_t.invert_yaxis()
+    ax_t.set_xlabel("trial time (s)")
+    ax_t.set_ylabel("plate y (projector px)")
+    ax_t.set_title("Plate heights; dashed: shots")
+    return fig
+
+
+def _plate_key(pid: str):
+    digits = "".join(ch for ch in str(pid) if ch.isdigit())
+    return (int(digits) if digits else 0, str(pid))
+
+
+def plot_hit_offsets(data: SessionData, offsets: pd.DataFrame | None = None) -> Figure:
+    """Every shot relative to its plate's centre at the shot's time, in plate radii.
+
+    One scatter per condition (label = condition), offsets ``dx/radius, dy/radius``
+    (projector axes, y down), and the plate edge as the unit circle.
+    """
+    offsets = hit_offsets(data) if offsets is None else offsets
+    fig, ax = plt.subplots(figsize=(5.5, 5.5), layout="constrained")
+    ax.add_patch(Circle((0, 0), 1.0, fill=False, color="k", lw=1.2, label="plate edge"))
+    if len(offsets):
+        groups = offsets.groupby(offsets["condition"].fillna("(none)"), sort=True)
+        for n, (condition, g) in enumerate(groups):
+            ax.scatter(g["dx_px"] / g["radius"], g["dy_px"] / g["radius"], s=25, alpha=0.8,
+                       color=PLATE_COLOURS[n % len(PLATE_COLOURS)], label=str(condition))
+    lim = max(1.5, float(np.nanmax(offsets["r_over_radius"])) * 1.1) if len(offsets) else 1.5
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(lim, -lim)  # projector y down
+    ax.set_aspect("equal")
+    ax.axhline(0, color="0.8", lw=0.6)
+    ax.axvline(0, color="0.8", lw=0.6)
+    ax.set_xlabel("dx / plate radius")
+    ax.set_ylabel("dy / plate radius (down)")
+    ax.set_title("Shots relative to plate centres")
+    ax.legend(loc="upper right", fontsize="small")
+    return fig
+
+
+def plot_split_distributions(shots: pd.DataFrame, by: str = "condition") -> Figure:
+    """Split times by condition: a box per group and every split as a jittered dot.
+
+    Group ``k`` (sorted by name) sits at x = k + 1; its dots are the collection
+    labelled with the group's name, y = the splits.
+    """
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    usable = shots.dropna(subset=["split_s"]) if len(shots) else shots
+    if not len(usable):
+        ax.text(0.5, 0.5, "no shots", ha="center", va="center", transform=ax.transAxes)
+        return fig
+    groups = [(str(k), g["split_s"].to_numpy(float)) for k, g in usable.groupby(usable[by].fillna("(none)"), sort=True)]
+    ax.boxplot([v for _, v in groups], positions=range(1, len(groups) + 1), widths=0.5, showfliers=False)
+    rng = np.random.default_rng(0)  # fixed jitter: the same log gives the same figure
+    for k, (name, values) in enumerate(groups, start=1):
+        ax.scatter(k + rng.uniform(-0.15, 0.15, len(values)), values, s=14, alpha=0.7, label=name)
+    ax.set_xticks(range(1, len(groups) + 1), [name for name, _ in groups])
+    ax.set_xlabel(by)
+    ax.set_ylabel("split (s)")
+    ax.set_title(f"Split times by {by}")
+    return fig
+
+
+def save(fig: Figure, path) -> None:
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

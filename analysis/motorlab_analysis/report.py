@@ -1,0 +1,63 @@
+"""``platform report``: summary tables (CSV, optionally Parquet) and figures (PNG) for session logs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable
+
+from motorlab.errors import BadInput
+
+from . import figures
+from .export import export_parquet, session_tables
+from .loader import load_session
+from .summary import aggregate, hit_offsets
+
+
+def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool = False) -> list[Path]:
+    """Load ``logs``, write trials.csv, shots.csv, aggregates*.csv and figures into ``out_dir``.
+
+    Returns the paths written, in the order written. Figures of one trial
+    (angles, plate paths) are drawn for the first non-practice trial of each
+    session; the hit-offset and split figures pool every session.
+    """
+    data = load_session(list(logs))
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"{out}: exists and is not a directory; give -o a directory to write the report into")
+    out.mkdir(parents=True, exist_ok=True)
+    tables = session_tables(data, include_topics=parquet)
+    written: list[Path] = []
+
+    def csv(name: str, frame) -> None:
+        path = out / f"{name}.csv"
+        frame.to_csv(path, index=False)
+        written.append(path)
+
+    csv("trials", tables["trials"])
+    csv("shots", tables["shots"])
+    csv("aggregates", tables["aggregates"])
+    csv("aggregates_by_condition", aggregate(tables["trials"], by=("condition",)))
+    csv("sessions", data.sessions)
+
+    def png(name: str, fig) -> None:
+        path = out / f"{name}.png"
+        figures.save(fig, path)
+        written.append(path)
+
+    if not data.state.empty:
+        for session in dict.fromkeys(data.state["session"]):
+            sid, trial = figures.pick_trial(data, session)
+            stem = f"{_safe(sid)}_trial{trial}"
+            png(f"angles_{stem}", figures.plot_angles(data, sid, trial))
+            if not data.shapes.empty:
+                png(f"plates_{stem}", figures.plot_plate_trajectories(data, sid, trial))
+    if not data.shapes.empty:
+        png("hit_offsets", figures.plot_hit_offsets(data, hit_offsets(data, tables["shots"])))
+    png("splits_by_condition", figures.plot_split_distributions(tables["shots"]))
+    if parquet:
+        written += export_parquet(tables, out / "parquet")
+    return written
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(name))
