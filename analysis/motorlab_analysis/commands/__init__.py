@@ -1,0 +1,1 @@
+"""CLI subcommands of the analysis layer (registered through motorlab.commands entry points)."""
