@@ -57,6 +57,8 @@ class Hit:
     is_streak: bool = False
     held: bool = False  # emitted while still on (laser held down)
     latency_s: float = 0.0
+    x_cam: float | None = None  # camera px, kept when x, y were mapped to projector px
+    y_cam: float | None = None
     # per-frame observations of the pulse: (t_mid_ns, x, y, sd_px)
     track: list[tuple[int, float, float, float]] = field(default_factory=list, repr=False)
 
