@@ -1,0 +1,52 @@
+"""`platform validate PROTOCOL.yaml`: check a protocol without running it.
+
+Exit 0 with a short summary, or exit 2 with every problem located
+(file:line:column, field path, bad value, valid choices) on stderr.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "validate",
+        help="check a protocol file (schema, plugin names, parameter ranges, file references)",
+        description="Check a protocol without running it. Exit 0 and a summary, or exit 2 and every problem.",
+    )
+    p.add_argument("protocol", metavar="PROTOCOL.yaml", help="protocol file to check")
+    p.set_defaults(func=run)
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
+
+
+def run(args) -> int:
+    # Imported here so `platform --help` stays fast.
+    from ..protocol import load_protocol, participants, plan_session
+
+    protocol = load_protocol(args.protocol)
+    people = participants(protocol)
+    # Plan every participant against a throw-away ledger: validating must not
+    # assign counterbalancing slots in the real one.
+    with tempfile.TemporaryDirectory() as tmp:
+        ledger = Path(tmp) / "ledger.json"
+        plans = [plan_session(protocol, pid, ledger) for pid in people]
+    trials = sorted({len(p.trials) for p in plans})
+    longest = max(p.estimated_duration_s() for p in plans)
+    orders = sorted({" > ".join(p.block_order) for p in plans})
+    shown = ", ".join(people[:6]) + (f", ... ({len(people)} in all)" if len(people) > 6 else "")
+    print(f"{args.protocol}: OK")
+    print(f"  study         {protocol.study} (seed {protocol.seed})")
+    print(f"  target        {protocol.target.plugin}; sensors: {', '.join(s.plugin for s in protocol.sensors)}")
+    print(f"  participants  {len(people)}: {shown}")
+    print(f"  blocks        {len(protocol.blocks)}: "
+          + ", ".join(f"{b.name}{' (practice)' if b.practice else ''}" for b in protocol.blocks))
+    print(f"  block orders  {len(orders)} ({protocol.counterbalance.method}): " + "; ".join(orders[:4])
+          + (" ..." if len(orders) > 4 else ""))
+    print(f"  trials        {'/'.join(map(str, trials))} per session")
+    print(f"  duration      at most ~{_minutes(longest)} per session (every trial to its timeout)")
+    return 0

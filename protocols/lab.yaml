@@ -1,0 +1,75 @@
+# The pilot study on a real rig: NIR laser camera, projector, fullscreen.
+# Needs calibration/camera.json next to this file (written by `platform calibrate`);
+# `platform validate protocols/lab.yaml` says so until it exists.
+study: pilot-lab
+description: >
+  The pilot design on the laboratory rig: practice, then two main blocks
+  whose order is counterbalanced across participants with a Latin square.
+seed: 20160614
+output: "runs/{study}/{participant}/session-{session}.mcap"
+
+display:
+  fullscreen: true
+  projector_size: [1280, 720]
+  fps: 60
+  display_index: 0
+
+target:
+  plugin: deathstar
+  params: {}
+
+sensors:
+  - plugin: nir_camera
+    settings:
+      device: 0         # camera device index (/dev/video0)
+    calibration: calibration/camera.json
+
+participants:
+  ids: [P01, P02, P03, P04]
+
+counterbalance:
+  method: latin_square  # main-delay / main-damping in both orders, 2 participants each
+
+trial:
+  activator_delay_s: 0.5
+  timeout_s: 8.0
+  iti_s: 1.0
+  end_condition: all_down
+
+screens:
+  welcome:
+    text: "Shoot the activator plate to start each trial, then knock down every plate. Shoot to begin."
+    wait_for_hit: true
+  between_blocks:
+    text: "Take a short break ({blocks_done} of {blocks_total} blocks done). Next: {next_block}. Shoot to continue."
+    wait_for_hit: true
+  end:
+    text: "Thank you, the session is over."
+    duration_s: 5.0
+
+blocks:
+  - name: practice
+    practice: true
+    repetitions: 4
+    instructions:
+      text: "Practice: four trials that do not count."
+      duration_s: 3.0
+
+  - name: main-delay
+    repetitions: 4
+    order: random
+    conditions:
+      - name: short-delay
+        activator_delay_s: 0.3
+      - name: long-delay
+        activator_delay_s: 1.0
+
+  - name: main-damping
+    repetitions: 4
+    order: random
+    conditions:
+      - name: baseline
+      - name: high-damping
+        params:
+          b1: 3.0
+          b2: 3.0
