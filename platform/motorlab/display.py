@@ -40,6 +40,32 @@ class FrameTime:
         }
 
 
+def request_realtime_priority(priority: int = 10, switch_interval_s: float = 0.001) -> str:
+    """Best effort: SCHED_FIFO for the calling thread, and a short GIL switch interval.
+
+    On a busy machine ``time.sleep`` overshot by ~4 ms at the 99th percentile
+    (more than the 1.5 ms spin margin), while a SCHED_FIFO thread overshot by
+    < 0.1 ms. Only the calling thread is changed (Linux), so call it after the
+    sensor threads have started. The loop sleeps most of each frame, so it
+    cannot starve the machine. Returns what was done, for the log.
+    """
+    import sys
+
+    sys.setswitchinterval(switch_interval_s)  # the main thread gets the GIL back sooner from sensor threads
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return f"SCHED_FIFO priority {priority}, GIL switch interval {switch_interval_s * 1e3:g} ms"
+    except (AttributeError, PermissionError, OSError) as exc:
+        return f"normal priority ({type(exc).__name__}: {exc}); GIL switch interval {switch_interval_s * 1e3:g} ms"
+
+
+def drop_realtime_priority() -> None:
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, PermissionError, OSError):
+        pass
+
+
 class FramePacer:
     """Deadline pacing on a SessionClock at a fixed rate."""
 

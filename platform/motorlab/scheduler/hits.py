@@ -1,0 +1,67 @@
+"""Hit resolution against the past.
+
+A hit is tested against the target *as it was at the hit's own time*, not as
+it is when the event arrives: a camera frame is exposed, read out, processed
+and queued before the host sees it (tens of ms), and a fast target has moved
+by then. Testing against the present misses shots on trailing edges.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from ..api import HitResult, SensorEvent, Target
+
+ACTIVATOR_ID = "activator"
+
+
+@dataclass
+class ResolvedHit:
+    result: HitResult
+    message: dict[str, Any]
+    counts: bool  # True when it changes the trial (activator hit, or an element knocked down in motion)
+
+
+def resolve_hit(
+    target: Target,
+    event: SensorEvent,
+    *,
+    sensor: str,
+    trial_index: int,
+    phase: str,
+    t0_ns: int | None,
+    now_ns: int,
+) -> ResolvedHit:
+    """Test one sensor hit event against ``target`` at the hit's time.
+
+    ``phase`` is "activator" (before motion: the target is at rest, only the
+    activator counts) or "motion" (``t0_ns`` is the session time of trial
+    time 0; any active element but the activator counts).
+    """
+    x, y = float(event.data["x"]), float(event.data["y"])
+    if phase == "motion":
+        assert t0_ns is not None
+        t_trial = max(0.0, (event.t_ns - t0_ns) / 1e9)  # a hit before motion start sees the rest pose
+    else:
+        t_trial = 0.0
+    res = target.hit_test(x, y, t_trial)
+    if phase == "motion":
+        counts = res.target_id is not None and res.target_id != ACTIVATOR_ID
+    else:
+        counts = res.target_id == ACTIVATOR_ID
+    arrival = event.t_arrival_ns if event.t_arrival_ns is not None else now_ns
+    msg = {
+        "trial_index": trial_index,
+        "phase": phase,
+        "t_ns": int(event.t_ns),
+        "t_trial": t_trial,
+        "x": x,
+        "y": y,
+        "target_id": res.target_id,
+        "miss_distance_px": float(res.miss_distance_px),
+        "nearest_id": res.nearest_id,
+        "sensor": sensor,
+        "latency_s": (arrival - event.t_ns) / 1e9,
+    }
+    return ResolvedHit(res, msg, counts)

@@ -1,0 +1,108 @@
+"""The host side of sensor plugins: configure, start, poll, stop, stall watch.
+
+Sensors run their own threads; the main loop only polls (non-blocking) and
+logs every raw event on ``/sensor/<name>/<kind>`` with all its clocks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from ..api import Sensor, SensorContext, SensorEvent, defaults
+from ..errors import PluginError
+from ..logging.schemas import sensor_topic
+from ..logging.writer import SessionLog
+
+DEFAULT_STALL_S = 0.5  # + one poll interval stays well inside the 1 s abort budget
+
+
+@dataclass
+class _Entry:
+    name: str
+    sensor: Sensor
+    settings: dict[str, Any]
+
+
+class SensorHub:
+    def __init__(self, log: SessionLog, stall_s: float = DEFAULT_STALL_S, clock: Any = None):
+        self.log = log
+        self.clock = clock
+        self.stall_ns = int(stall_s * 1e9)
+        self.entries: list[_Entry] = []
+        self.trial_index: int | None = None
+        self._watch_from_ns = 0
+
+    def add(self, name: str, cls: Any, settings: dict[str, Any], context: SensorContext) -> None:
+        try:
+            sensor = cls()
+        except Exception as exc:
+            raise PluginError(f"sensor plugin {name!r}: constructing {cls!r} failed: {type(exc).__name__}: {exc}") from exc
+        merged = {**defaults(getattr(cls, "settings", ())), **dict(settings or {})}
+        sensor.configure(merged, context)
+        self.entries.append(_Entry(name, sensor, merged))
+
+    def start(self) -> None:
+        for e in self.entries:
+            e.sensor.start()
+
+    def stop(self) -> None:
+        for e in self.entries:
+            try:
+                e.sensor.stop()
+            except Exception:  # stopping must not hide the real error
+                pass
+
+    def restart(self, name: str) -> None:
+        for e in self.entries:
+            if e.name == name:
+                e.sensor.stop()
+                e.sensor.start()
+
+    def poll(self) -> list[tuple[str, SensorEvent]]:
+        """Every new event of every sensor, logged raw, oldest first per sensor."""
+        out: list[tuple[str, SensorEvent]] = []
+        now = self.clock.now_ns() if self.clock is not None else None
+        for e in self.entries:
+            for ev in e.sensor.poll():
+                self.log.write(
+                    sensor_topic(e.name, ev.kind),
+                    {
+                        "sensor": e.name,
+                        "kind": ev.kind,
+                        "trial_index": self.trial_index,
+                        "t_ns": int(ev.t_ns),
+                        "t_device_ns": None if ev.t_device_ns is None else int(ev.t_device_ns),
+                        "t_arrival_ns": None if ev.t_arrival_ns is None else int(ev.t_arrival_ns),
+                        "data": ev.data,
+                    },
+                    # log time = when the host logged it, so every channel is monotonic
+                    now if now is not None else int(ev.t_arrival_ns if ev.t_arrival_ns is not None else ev.t_ns),
+                )
+                out.append((e.name, ev))
+        return out
+
+    def begin_trial(self, trial_index: int, t0_ns: int) -> None:
+        for e in self.entries:
+            e.sensor.begin_trial(trial_index, t0_ns)
+
+    def end_trial(self) -> None:
+        for e in self.entries:
+            e.sensor.end_trial()
+
+    def watch_from(self, now_ns: int) -> None:
+        """Start the stall clock afresh (a trial begins): earlier silence does not count."""
+        self._watch_from_ns = now_ns
+
+    def stalled(self, now_ns: int) -> tuple[str, str] | None:
+        """(sensor name, reason) of the first sensor with no frame for ``stall_s``, else None."""
+        for e in self.entries:
+            h = e.sensor.health()
+            if h.last_frame_ns is None:
+                continue  # a sensor without frames cannot stall
+            last = max(int(h.last_frame_ns), self._watch_from_ns)
+            if now_ns - last > self.stall_ns:
+                silent = (now_ns - int(h.last_frame_ns)) / 1e9
+                detail = f": {h.reason}" if h.reason else ""
+                return e.name, f"sensor {e.name!r} stalled: no frame for {silent:.2f} s (limit {self.stall_ns / 1e9:.2f} s){detail}"
+        return None

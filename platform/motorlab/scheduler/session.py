@@ -1,0 +1,259 @@
+"""One participant session (or one part of it, after --resume) from plan to log.
+
+The runner knows the plan only as a sequence of items: a trial is an item
+with ``target_params`` (``motorlab.protocol.TrialSpec``), anything else is a
+screen (``Screen``: ``text``, optional ``duration_s``). Plugins are found by
+name through entry points.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform as _stdlib_platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from .. import __version__, registry
+from ..api import SensorContext, defaults
+from ..clock import SessionClock
+from ..display import Display, FramePacer, drop_realtime_priority, request_realtime_priority
+from ..logging import schemas
+from ..logging.writer import SessionLog
+from .rig import Rig, TargetView
+from .sensors import DEFAULT_STALL_S, SensorHub
+from .trial import TrialResult, TrialRunner, _sensor_list
+
+NS = 1_000_000_000
+
+
+def is_trial(item: Any) -> bool:
+    return hasattr(item, "target_params")
+
+
+@dataclass
+class SessionConfig:
+    study: str
+    participant: str
+    items: list[Any]
+    out_path: Path
+    part: int = 1
+    finished: dict[int, Any] = field(default_factory=dict)  # trials done in earlier parts
+    earlier_parts: list[str] = field(default_factory=list)
+    seed: int = 0
+    protocol_json: Any = None
+    protocol_yaml: bytes | None = None
+    protocol_path: str = ""
+    sensors: list[tuple[str, dict[str, Any]]] | None = None  # default: the first trial's
+    projector_size: tuple[int, int] = (1280, 720)
+    fullscreen: bool = False
+    headless: bool | None = None
+    frame_rate_hz: float = 60.0
+    calibration: dict[str, Any] | None = None
+    stall_s: float = DEFAULT_STALL_S
+    headless_screen_s: float = 0.5  # a screen waits this long when no one can press a key
+    threaded_log: bool = False
+    realtime: bool = True  # ask for SCHED_FIFO for the frame loop (best effort)
+
+
+@dataclass
+class SessionResult:
+    path: Path
+    part: int
+    trials: list[TrialResult]
+    frames: int
+    dropped: int
+    status: str  # completed | interrupted | error
+    skipped: list[int] = field(default_factory=list)
+
+
+def git_revision() -> str:
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        r = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
+        return r.stdout.strip() if r.returncode == 0 else ""
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def items_to_run(items: list[Any], finished: set[int]) -> list[Any]:
+    """Items from the first unfinished trial on (preceded by its latest screen), finished trials dropped."""
+    first = next((i for i, it in enumerate(items) if is_trial(it) and int(it.index) not in finished), None)
+    if first is None:
+        return []
+    screens_before = [i for i in range(first) if not is_trial(items[i])]
+    start = screens_before[-1] if finished and screens_before else (0 if not finished else first)
+    return [it for it in items[start:] if not (is_trial(it) and int(it.index) in finished)]
+
+
+class SessionRunner:
+    def __init__(self, cfg: SessionConfig, on_trial: Callable[[TrialResult, int, int], None] | None = None):
+        self.cfg = cfg
+        self.on_trial = on_trial
+        self._targets: dict[str, tuple[Any, Any]] = {}
+
+    def _target(self, name: str) -> tuple[Any, Any]:
+        if name not in self._targets:
+            cls = registry.load("target", name)
+            self._targets[name] = (cls, cls())
+        return self._targets[name]
+
+    def _plugin_versions(self, trials: list[Any], sensors: list[tuple[str, dict]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for kind, names in (("target", sorted({str(t.target) for t in trials})), ("sensor", sorted({n for n, _ in sensors}))):
+            avail = registry.available(kind)
+            for n in names:
+                info = avail.get(n)
+                out[f"{kind}:{n}"] = {"distribution": info.distribution if info else "?", "version": info.version if info else "?"}
+        return out
+
+    def run(self) -> SessionResult:
+        cfg = self.cfg
+        trials = [it for it in cfg.items if is_trial(it)]
+        todo = items_to_run(cfg.items, set(cfg.finished))
+        sensors = cfg.sensors if cfg.sensors is not None else (_sensor_list(trials[0]) if trials else [])
+        cfg.out_path.parent.mkdir(parents=True, exist_ok=True)
+        clock = SessionClock()
+        log = SessionLog(cfg.out_path, threaded=cfg.threaded_log)
+        results: list[TrialResult] = []
+        status = "error"
+        hub = SensorHub(log, stall_s=cfg.stall_s, clock=clock)
+        display = None
+        rig = None
+        try:
+            log.metadata(
+                schemas.METADATA_SESSION,
+                {
+                    "study": cfg.study,
+                    "participant": cfg.participant,
+                    "part": str(cfg.part),
+                    "earlier_parts": cfg.earlier_parts,
+                    "seeds": {"session": cfg.seed},
+                    "trial_seeds": [[int(t.index), str(t.key), int(t.seed)] for t in trials],
+                    "wall_time_of_zero_ns": str(clock.wall_time_of_zero_ns),
+                    "software_version": __version__,
+                    "python": sys.version.split()[0],
+                    "host": _stdlib_platform.node(),
+                    "plugin_versions": self._plugin_versions(trials, sensors),
+                    "git_revision": git_revision(),
+                    "calibration": cfg.calibration,
+                    "frame_rate_hz": cfg.frame_rate_hz,
+                    "projector_size": list(cfg.projector_size),
+                },
+            )
+            if cfg.protocol_json is not None:
+                import hashlib
+
+                log.metadata(
+                    schemas.METADATA_PROTOCOL,
+                    {
+                        "resolved": json.dumps(cfg.protocol_json, default=str),
+                        "path": cfg.protocol_path,
+                        "sha256": hashlib.sha256(cfg.protocol_yaml or b"").hexdigest(),
+                    },
+                )
+            if cfg.protocol_yaml is not None:
+                log.attach(schemas.ATTACHMENT_PROTOCOL_YAML, "application/yaml", cfg.protocol_yaml, clock.now_ns())
+            log.write(
+                "/session",
+                {
+                    "event": "start" if cfg.part == 1 else "resume",
+                    "study": cfg.study,
+                    "participant": cfg.participant,
+                    "part": cfg.part,
+                    "planned_trials": len(trials),
+                    "finished_trials": sorted(int(i) for i in cfg.finished),
+                },
+                clock.now_ns(),
+            )
+            log.checkpoint()
+
+            view = TargetView()
+            ctx = SensorContext(
+                clock=clock, projector_size=cfg.projector_size, seed=cfg.seed, target_view=view, trial_time_s=view.trial_time_s, calibration=cfg.calibration
+            )
+            for name, settings in sensors:
+                hub.add(name, registry.load("sensor", name), settings, ctx)
+            display = Display(cfg.projector_size, cfg.fullscreen, title=f"{cfg.study} - {cfg.participant}", headless=cfg.headless)
+            self.headless = os.environ.get("SDL_VIDEODRIVER") == "dummy"
+            pacer = FramePacer(clock, cfg.frame_rate_hz)
+            rig = Rig(clock, display, pacer, log, hub, view)
+            hub.start()
+            if cfg.realtime:  # after the sensor threads exist, so only the frame loop is raised
+                rig.log_line("info", "frame loop priority: " + request_realtime_priority())
+            done = len(cfg.finished)
+            for item in todo:
+                if is_trial(item):
+                    res = self._trial(rig, item)
+                    results.append(res)
+                    done += 1
+                    if self.on_trial:
+                        self.on_trial(res, done, len(trials))
+                    self._blank(rig, float(item.iti_s), int(item.index))
+                else:
+                    self._screen(rig, item)
+            status = "completed"
+        except KeyboardInterrupt:
+            status = "interrupted"
+            raise
+        except BaseException as exc:
+            status = f"error: {type(exc).__name__}: {exc}"
+            raise
+        finally:
+            if cfg.realtime:
+                drop_realtime_priority()
+            hub.stop()
+            try:
+                log.write("/session", {"event": "end", "study": cfg.study, "participant": cfg.participant, "part": cfg.part, "reason": status}, clock.now_ns())
+            finally:
+                log.close()
+                if display is not None:
+                    display.close()
+        return SessionResult(cfg.out_path, cfg.part, results, rig.frames if rig else 0, rig.dropped if rig else 0, status)
+
+    def _trial(self, rig: Rig, spec: Any) -> TrialResult:
+        name = str(spec.target)
+        cls, target = self._target(name)
+        params = {**defaults(getattr(cls, "parameters", ())), **dict(spec.target_params or {})}
+        return TrialRunner(rig, target, spec, name, params).run()
+
+    def _blank(self, rig: Rig, seconds: float, trial_index: int | None) -> None:
+        """Inter-trial interval: a blank screen, sensors still polled and logged."""
+        end = rig.clock.now_ns() + int(seconds * NS)
+
+        def prepare(deadline: int) -> None:
+            rig.hub.poll()
+            rig.display.clear()
+
+        while rig.pacer.next_deadline() < end:
+            rig.frame(prepare, None)
+
+    def _screen(self, rig: Rig, screen: Any) -> None:
+        """Instruction/break screen: until a key or any sensor hit, or its duration; headless: briefly."""
+        text = str(getattr(screen, "text", "") or "")
+        kind = str(getattr(screen, "kind", "screen") or "screen")
+        duration = getattr(screen, "duration_s", None)
+        if duration is None and self.headless:
+            duration = self.cfg.headless_screen_s
+        rig.log_line("info", f"{kind} screen: {text[:200]}")
+        start = rig.clock.now_ns()
+        keys0 = rig.key_presses
+        advanced = False
+
+        def prepare(deadline: int) -> None:
+            nonlocal advanced
+            if any(ev.kind == "hit" for _, ev in rig.hub.poll()) and duration is None:
+                advanced = True
+            rig.display.clear()
+            rig.display.text(text)
+
+        while not advanced:
+            rig.frame(prepare, None)
+            if rig.key_presses > keys0:
+                advanced = True
+            if duration is not None and rig.clock.now_ns() - start >= float(duration) * NS:
+                advanced = True

@@ -1,0 +1,249 @@
+"""One trial's state machine.
+
+prepare (reset the target, log parameters) -> activator (shown until a hit
+on the target's "activator" element) -> delay (activator delay) -> motion
+(``target.step(t)`` every frame; hits resolved against the past) -> end (all
+elements down, or timeout) or aborted (a sensor stalled) -> inter-trial
+interval. Trial time 0 is the activator hit's own time plus the delay, so the
+target's motion is locked to the shot, not to when the host heard of it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..api import SensorEvent, Target
+from .hits import ACTIVATOR_ID, resolve_hit
+from .rig import Rig
+
+NS = 1_000_000_000
+
+
+@dataclass
+class TrialResult:
+    index: int
+    key: str
+    status: str  # "end" | "aborted"
+    outcome: dict[str, Any] = field(default_factory=dict)
+    reason: str = ""
+    spec: Any = None
+
+
+class TrialAborted(Exception):
+    pass
+
+
+def _condition_name(spec: Any) -> str:
+    c = getattr(spec, "condition", "")
+    return str(getattr(c, "name", c) or "")
+
+
+def trial_fields(spec: Any) -> dict[str, Any]:
+    """The identifying fields every /trial event carries."""
+    return {
+        "trial_index": int(spec.index),
+        "trial_key": str(spec.key),
+        "participant": str(spec.participant),
+        "block": str(getattr(spec, "block", "")),
+        "block_index": int(getattr(spec, "block_index", 0)),
+        "condition": _condition_name(spec),
+        "practice": bool(getattr(spec, "practice", False)),
+        "repetition": int(getattr(spec, "repetition", 0)),
+        "seed": int(spec.seed),
+    }
+
+
+class TrialRunner:
+    def __init__(self, rig: Rig, target: Target, spec: Any, target_name: str, params: dict[str, Any]):
+        self.rig, self.target, self.spec = rig, target, spec
+        self.target_name, self.params = target_name, params
+        self.fields = trial_fields(spec)
+        self.index = int(spec.index)
+        self.hits = 0
+        self.misses = 0
+        self.first_hit_s: float | None = None
+        self.elements_down: list[str] = []
+
+    # -- helpers -------------------------------------------------------------
+    def _event(self, event: str, t_ns: int, **extra: Any) -> None:
+        self.rig.log.write("/trial", {**self.fields, "event": event, "t_ns": int(t_ns), **extra}, self.rig.clock.now_ns())
+
+    def _check_stall(self, now_ns: int) -> None:
+        stall = self.rig.hub.stalled(now_ns)
+        if stall is not None:
+            self.stalled_sensor = stall[0]
+            raise TrialAborted(stall[1])
+
+    def _hits(self, events: list[tuple[str, SensorEvent]], phase: str, t0_ns: int | None) -> list[tuple[str, SensorEvent, Any]]:
+        out = []
+        now = self.rig.clock.now_ns()
+        for name, ev in events:
+            if ev.kind != "hit" or "x" not in ev.data or "y" not in ev.data:
+                continue
+            with self.rig.view.lock:
+                r = resolve_hit(self.target, ev, sensor=name, trial_index=self.index, phase=phase, t0_ns=t0_ns, now_ns=now)
+            self.rig.log.write("/hits", r.message, now)
+            out.append((name, ev, r))
+        return out
+
+    def _draw(self, t: float) -> None:
+        d = self.rig.display
+        d.clear()
+        with self.rig.view.lock:
+            self.target.render(d.surface, t)
+
+    # -- phases ----------------------------------------------------------------
+    def run(self) -> TrialResult:
+        rig, spec = self.rig, self.spec
+        self.stalled_sensor: str | None = None
+        rig.hub.trial_index = self.index
+        with rig.view.lock:
+            self.target.reset(dict(self.params), int(spec.seed))
+        self._event(
+            "prepare",
+            rig.clock.now_ns(),
+            params={
+                "target": self.target_name,
+                "target_version": str(getattr(type(self.target), "version", "?")),
+                "target_params": self.params,
+                "activator_delay_s": float(spec.activator_delay_s),
+                "timeout_s": float(spec.timeout_s),
+                "iti_s": float(spec.iti_s),
+                "end_condition": str(spec.end_condition),
+                "sensors": [{"name": n, "settings": s} for n, s in _sensor_list(spec)],
+            },
+        )
+        rig.hub.watch_from(rig.clock.now_ns())
+        try:
+            t0_ns = self._activator_and_delay()
+            outcome = self._motion(t0_ns)
+        except TrialAborted as exc:
+            return self._abort(str(exc))
+        finally:
+            rig.view.set(None, "idle")
+        end_ns = rig.clock.now_ns()
+        self._event("end", end_ns, outcome=outcome)
+        rig.log.checkpoint()  # a finished trial is never lost
+        rig.hub.end_trial()
+        rig.hub.trial_index = None
+        return TrialResult(self.index, str(spec.key), "end", outcome, spec=spec)
+
+    def _abort(self, reason: str) -> TrialResult:
+        rig = self.rig
+        self._event("aborted", rig.clock.now_ns(), reason=reason)
+        rig.log_line("error", f"trial {self.index} ({self.spec.key}) aborted: {reason}")
+        rig.log.checkpoint()
+        rig.hub.end_trial()
+        rig.hub.trial_index = None
+        if self.stalled_sensor is not None:
+            try:  # give a stalled device a fresh start before the next trial
+                rig.hub.restart(self.stalled_sensor)
+                rig.log_line("warning", f"sensor {self.stalled_sensor!r} restarted after a stall")
+            except Exception as exc:
+                rig.log_line("error", f"restarting sensor {self.stalled_sensor!r} failed: {type(exc).__name__}: {exc}")
+        return TrialResult(self.index, str(self.spec.key), "aborted", reason=reason, spec=self.spec)
+
+    def _activator_and_delay(self) -> int:
+        rig = self.rig
+        rig.view.set(self.target, "activator")
+        has_activator = any(s.id == ACTIVATOR_ID for s in self.target.shapes(0.0))
+        self._event("activator_shown", rig.clock.now_ns())
+        hit_ns: int | None = None
+
+        def prepare(deadline: int) -> None:
+            nonlocal hit_ns
+            now = rig.clock.now_ns()
+            self._check_stall(now)
+            for _, ev, r in self._hits(rig.hub.poll(), "activator", None):
+                # A target without an "activator" element is started by a hit on any element.
+                if hit_ns is None and (r.counts or (not has_activator and r.result.target_id is not None)):
+                    hit_ns = int(ev.t_ns)
+            self._draw(0.0)
+
+        while hit_ns is None:
+            rig.frame(prepare, self.index)
+        self._event("activator_hit", hit_ns)
+        t0_ns = hit_ns + int(round(float(self.spec.activator_delay_s) * NS))
+        rig.view.set(self.target, "delay")
+
+        def wait_delay(deadline: int) -> None:
+            self._check_stall(rig.clock.now_ns())
+            self._hits(rig.hub.poll(), "activator", None)  # logged as false starts, never applied
+            self._draw(0.0)
+
+        while rig.pacer.next_deadline() < t0_ns:
+            rig.frame(wait_delay, self.index)
+        return t0_ns
+
+    def _motion(self, t0_ns: int) -> dict[str, Any]:
+        rig, target, spec = self.rig, self.target, self.spec
+        rig.view.set(target, "motion", t0_ns)
+        rig.hub.begin_trial(self.index, t0_ns)
+        self._event("motion_start", t0_ns)
+        timeout = float(spec.timeout_s)
+        until_all_down = str(spec.end_condition).startswith("all")
+        state: dict[str, Any] = {"t": 0.0, "end": None}
+
+        def prepare(deadline: int) -> None:
+            t = max(0.0, (deadline - t0_ns) / NS)
+            now = rig.clock.now_ns()
+            self._check_stall(now)
+            events = rig.hub.poll()
+            with rig.view.lock:
+                target.step(t)  # first, so every hit (t_hit <= now < deadline) is a past query
+                snap = target.state()
+            rig.log.write("/target/state", {"trial_index": self.index, "t": t, "state": snap}, t0_ns + int(t * NS))
+            self._apply(self._hits(events, "motion", t0_ns))
+            with rig.view.lock:
+                shapes = [{"id": s.id, "x": float(s.x), "y": float(s.y), "radius": float(s.radius), "active": bool(s.active)} for s in target.shapes(t)]
+            rig.log.write("/target/shapes", {"trial_index": self.index, "t": t, "shapes": shapes}, deadline)
+            self._draw(t)
+            state["t"] = t
+            if until_all_down and target.finished():
+                state["end"] = "all_down"
+            elif t >= timeout:
+                state["end"] = "timeout"
+
+        while state["end"] is None:
+            rig.frame(prepare, self.index)
+        # Hits already in flight when the trial ended still count if they happened before the end.
+        end_t = state["t"]
+        late = [(n, e) for n, e in rig.hub.poll() if (e.t_ns - t0_ns) / NS <= end_t]
+        self._apply(self._hits(late, "motion", t0_ns))
+        return {
+            "end_reason": state["end"],
+            "duration_s": end_t,
+            "hits": self.hits,
+            "misses": self.misses,
+            "elements_down": self.elements_down,
+            "first_hit_s": self.first_hit_s,
+            "all_down": bool(target.finished()),
+        }
+
+    def _apply(self, resolved: list[tuple[str, SensorEvent, Any]]) -> None:
+        for _, _, r in resolved:
+            if r.counts:
+                self.hits += 1
+                t_hit = r.message["t_trial"]
+                if self.first_hit_s is None:
+                    self.first_hit_s = t_hit
+                if r.result.target_id not in self.elements_down:
+                    self.elements_down.append(r.result.target_id)
+                with self.rig.view.lock:
+                    self.target.apply_hit(r.result.target_id, t_hit)
+            else:
+                self.misses += 1
+
+
+def _sensor_list(spec: Any) -> list[tuple[str, dict[str, Any]]]:
+    """TrialSpec.sensors as (name, settings) pairs, whatever container the protocol uses."""
+    out = []
+    for s in getattr(spec, "sensors", ()) or ():
+        if isinstance(s, (tuple, list)) and len(s) == 2:
+            out.append((str(s[0]), dict(s[1] or {})))
+        elif isinstance(s, dict):
+            out.append((str(s["name"]), dict(s.get("settings") or {})))
+        else:
+            out.append((str(s.name), dict(getattr(s, "settings", {}) or {})))
+    return out
