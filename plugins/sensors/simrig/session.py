@@ -1,0 +1,250 @@
+"""The simulated rig's logic, independent of threads and of how fast time runs.
+
+``RigSession`` holds the synthetic shooter, the synthetic camera with the
+real detection pipeline, and the queue of ``SensorEvent``s. Two entry points
+advance it, both given the current session time:
+
+- ``on_main(now_ns)``: called from the host's main loop (``poll``), the only
+  place that looks at the target (``SensorContext.target_view``), so target
+  access stays on the thread that steps the target. The shooter plans its
+  shots here; ground-truth events are emitted once a pulse has begun.
+- ``on_camera(now_ns)``: delivers every camera frame due by ``now_ns``
+  through the detector and latch; emits hits, sparse frame stats and status.
+
+The sensor plugin calls them in real time; tests, ``platform selftest`` and
+the benchmark call them on a simulated clock, faster than real time, through
+exactly the same code.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+from typing import Any, Callable
+
+import numpy as np
+
+from motorlab.api import Param, SensorEvent, Shape
+
+from .camera_model import CameraConfig
+from .camera_rig import NS, CameraRig, expected_latency_s
+from .geometry import ViewGeometry
+from .shooter import STRATEGIES, Pulse, ShooterConfig, SyntheticShooter
+
+RESOLUTIONS = ("320x240", "640x480")
+
+SETTINGS: tuple[Param, ...] = (
+    # -- the shooter
+    Param("strategy", "highest_first", kind="choice", choices=STRATEGIES,
+          doc="which plate next: highest on screen (largest potential energy), fixed_order, or nearest to the aim"),
+    Param("order", "plate4,plate1,plate5,plate2,plate3", kind="str", doc="plate order for strategy fixed_order (comma-separated ids)"),
+    Param("plate4_first", True, kind="bool", doc="the 3-Gun rule: engage plate 4 first"),
+    Param("reaction_median_s", 0.25, "s", 0.05, 2.0, doc="median reaction time to the activator and to motion onset (lognormal)"),
+    Param("reaction_sigma", 0.2, "", 0.0, 1.5, doc="lognormal shape of reaction and decision times (SD of log)"),
+    Param("decision_median_s", 0.06, "s", 0.0, 1.0, doc="median decision time between consecutive shots"),
+    Param("min_shot_interval_s", 0.25, "s", 0.05, 5.0, doc="cadence limit: shortest time between two shots"),
+    Param("noise_floor_px", 2.0, "px", 0.0, 100.0, doc="endpoint SD of a zero-length aim (holding tremor), projector px"),
+    Param("noise_gain", 0.02, "px/px", 0.0, 1.0, doc="signal-dependent noise: extra endpoint SD per px of swing amplitude"),
+    Param("lapse_rate", 0.0, "", 0.0, 1.0, doc="probability of a gross aiming error (flinch) per shot"),
+    Param("pulse_s", 0.025, "s", 0.002, 0.2, doc="laser pulse length"),
+    Param("recoil_px", 0.0, "px", 0.0, 200.0, doc="recoil streak: the dot moves up this far during the pulse (projector px)"),
+    # -- the camera
+    Param("camera_fps", 30.0, "Hz", 5.0, 240.0, doc="camera frame rate"),
+    Param("resolution", "320x240", kind="choice", choices=RESOLUTIONS, doc="camera frame size"),
+    Param("exposure_s", 0.02, "s", 0.0005, 0.2, doc="exposure time (at most the frame period)"),
+    Param("camera_delay_s", 0.08, "s", 0.0, 1.0, doc="end of exposure to arrival at the host (readout + USB + driver)"),
+    Param("jitter_s", 0.002, "s", 0.0, 0.05, doc="SD of the frame arrival time"),
+    Param("drop_rate", 0.01, "", 0.0, 0.9, doc="fraction of frames lost"),
+    Param("ambient_dn", 25.0, "DN", 0.0, 200.0, doc="ambient IR level (grey levels at the configured exposure)"),
+    Param("drift_fraction", 0.1, "", 0.0, 0.9, doc="slow ambient drift amplitude, fraction of the level"),
+    Param("flicker_fraction", 0.05, "", 0.0, 0.9, doc="mains-lamp flicker depth of the ambient light"),
+    Param("mains_hz", 50.0, "Hz", kind="choice", choices=(50.0, 60.0), doc="mains frequency (lamps flicker at twice it)"),
+    Param("read_noise_dn", 2.0, "DN", 0.0, 50.0, doc="sensor noise SD in the dark"),
+    Param("spot_peak_dn", 500.0, "DN", 5.0, 5000.0, doc="laser spot peak for a pulse covering the whole exposure (clipped at 255: blooming)"),
+    Param("keystone", 0.04, "", 0.0, 0.3, doc="perspective of the camera's view of the screen"),
+    Param("upside_down", False, kind="bool", doc="camera mounted upside down"),
+    # -- the rig
+    Param("display_lag_s", 0.02, "s", 0.0, 0.5, doc="projector lag: the shooter sees the target this late"),
+    Param("latency_s", -1.0, "s", -1.0, 2.0,
+          doc="round trip subtracted from hit times; -1 = the rig's own (display lag + camera delay + (period - exposure)/2, what platform selftest measures)"),
+    Param("seed_offset", 0, "", 0, 2**31 - 1, kind="int", doc="added to the session seed, for a different but reproducible shooter"),
+    Param("frame_stats_s", 1.0, "s", 0.1, 60.0, doc="interval of the 'frame' statistics events"),
+)
+
+
+def settings_defaults() -> dict[str, Any]:
+    return {p.name: p.default for p in SETTINGS}
+
+
+def build_configs(s: dict[str, Any], projector_size: tuple[int, int]):
+    """(ShooterConfig, CameraConfig, ViewGeometry, display_lag_s, latency_s) from settings."""
+    order = tuple(x.strip() for x in str(s["order"]).split(",") if x.strip())
+    shooter = ShooterConfig(
+        strategy=s["strategy"], order=order, plate4_first=bool(s["plate4_first"]),
+        reaction_median_s=float(s["reaction_median_s"]), reaction_sigma=float(s["reaction_sigma"]),
+        decision_median_s=max(float(s["decision_median_s"]), 1e-3),
+        min_shot_interval_s=float(s["min_shot_interval_s"]), noise_floor_px=float(s["noise_floor_px"]),
+        noise_gain=float(s["noise_gain"]), lapse_rate=float(s["lapse_rate"]), pulse_s=float(s["pulse_s"]),
+        recoil_px=float(s["recoil_px"]),
+    )
+    w, h = (int(v) for v in str(s["resolution"]).split("x"))
+    fps = float(s["camera_fps"])
+    camera = CameraConfig(
+        fps=fps, exposure_s=min(float(s["exposure_s"]), 1.0 / fps), delay_s=float(s["camera_delay_s"]),
+        jitter_s=float(s["jitter_s"]), drop_rate=float(s["drop_rate"]), ambient_dn=float(s["ambient_dn"]),
+        drift_fraction=float(s["drift_fraction"]), flicker_fraction=float(s["flicker_fraction"]),
+        mains_hz=float(s["mains_hz"]), read_noise_dn=float(s["read_noise_dn"]), spot_peak_dn=float(s["spot_peak_dn"]),
+    )
+    view = ViewGeometry(projector_size=tuple(projector_size), camera_size=(w, h),
+                        keystone=float(s["keystone"]), upside_down=bool(s["upside_down"]))
+    lag = float(s["display_lag_s"])
+    latency = float(s["latency_s"])
+    if latency < 0:
+        latency = expected_latency_s(camera, lag)
+    return shooter, camera, view, lag, latency
+
+
+class RigSession:
+    """Shooter + camera + detection + event queue; see the module docstring."""
+
+    def __init__(self, settings: dict[str, Any], target_view: Callable[[float], list[Shape]] | None,
+                 projector_size: tuple[int, int] = (1280, 720), seed: int = 0, t_start_ns: int = 0):
+        s = {**settings_defaults(), **settings}
+        self.settings = s
+        self.shooter_config, self.camera_config, self.view, self.display_lag_s, self.latency_s = build_configs(s, projector_size)
+        self.seed = (int(seed), int(s["seed_offset"]))
+        self.target_view = target_view
+        pw, ph = projector_size
+        self.shooter = SyntheticShooter(self.shooter_config, self._seed("idle", 0), rest_aim=(pw / 2, ph * 0.85))
+        self.camera = CameraRig(self.camera_config, self.view, self._seed("camera", 0), t_start_ns / NS, self.latency_s)
+        self._events: collections.deque[SensorEvent] = collections.deque()
+        self._lock = threading.Lock()
+        self._t0_ns: int | None = None  # motion start of the current trial
+        self._trial_index: int | None = None
+        self._pre_trials = 0  # activator phases started (seeds the shooter before motion)
+        self._activator_done = False
+        self._pending_truth: list[Pulse] = []
+        self._all_pulses = 0
+        self._last_stats_ns = t_start_ns
+        self._last_status = ""
+        self.last_frame_ns: int | None = None
+
+    def _seed(self, what: str, n: int) -> list[int]:
+        tag = {"idle": 0, "motion": 1, "camera": 2}[what]
+        return [self.seed[0], self.seed[1], tag, int(n)]
+
+    # -- host hooks (main thread) -----------------------------------------------
+    def begin_trial(self, trial_index: int, t0_ns: int) -> None:
+        self._t0_ns, self._trial_index = int(t0_ns), int(trial_index)
+        # Deterministic per trial: the engagement of the plates depends only on
+        # the session seed, the offset and the trial index.
+        self.shooter.reset(self._seed("motion", trial_index), t_s=t0_ns / NS, keep_aim=True)
+
+    def end_trial(self) -> None:
+        self._t0_ns, self._trial_index = None, None
+        self._activator_done = False
+        self._pre_trials += 1
+        self.shooter.reset(self._seed("idle", self._pre_trials))
+
+    # -- what the shooter sees -------------------------------------------------
+    def _seen(self, t_s: float) -> list[Shape]:
+        """The shapes the shooter sees at session time ``t_s`` (the projector
+        shows the target ``display_lag_s`` late)."""
+        if self.target_view is None:
+            return []
+        if self._t0_ns is None:  # waiting for the activator (or between trials)
+            if self._activator_done:
+                return []
+            return [sh for sh in self.target_view(0.0) if sh.id == "activator" and sh.active]
+        t_trial = t_s - self._t0_ns / NS - self.display_lag_s
+        if t_trial < 0:
+            return []  # motion not on the screen yet
+        return [sh for sh in self.target_view(t_trial) if sh.id != "activator"]
+
+    def on_main(self, now_ns: int) -> None:
+        pulses = self.shooter.advance(now_ns / NS, self._seen)
+        if pulses:
+            self.camera.add_pulses(pulses)
+            self._pending_truth.extend(pulses)
+        still = []
+        for p in self._pending_truth:
+            if p.t_on_s * NS <= now_ns:
+                self._truth(p)
+            else:
+                still.append(p)
+        self._pending_truth = still
+
+    def _truth(self, p: Pulse) -> None:
+        t_on_ns = int(round(p.t_on_s * NS))
+        if p.intended == "activator" and self._t0_ns is None and self.target_view is not None:
+            act = [s for s in self.target_view(0.0) if s.id == "activator"]
+            # The shooter sees the steel ring: a hit ends the activator phase, a miss is retried.
+            if act and math.hypot(p.x - act[0].x, p.y - act[0].y) <= act[0].radius:
+                self._activator_done = True
+        self._all_pulses += 1
+        self._emit(SensorEvent("truth", t_on_ns, {
+            "pulse": self._all_pulses - 1, "trial_index": self._trial_index,
+            "t_true_ns": t_on_ns,
+            # the target time whose image the shooter aimed at (hits are scored against it)
+            "t_target_ns": t_on_ns - int(round(self.display_lag_s * NS)),
+            "duration_s": p.duration_s, "x": p.x, "y": p.y, "dx": p.dx, "dy": p.dy,
+            "intended": p.intended, "lead_x": p.lead_x, "lead_y": p.lead_y,
+            "swing_px": p.swing_px, "lapse": p.lapse,
+        }, t_device_ns=None, t_arrival_ns=t_on_ns))
+
+    # -- camera side (worker thread) ----------------------------------------
+    def next_frame_arrival_ns(self) -> int:
+        return int(round(self.camera.next_timing.t_arrival_s * NS))
+
+    def on_camera(self, now_ns: int) -> None:
+        for pf in self.camera.process_until(now_ns / NS):
+            arrival = pf.frame.t_arrival_ns
+            self.last_frame_ns = arrival
+            det = pf.detections
+            status = det.status if det.status != "suppressed" else "suppressed: " + det.reason
+            if status != self._last_status:
+                self._last_status = status
+                self._emit(SensorEvent("status", arrival, {"status": det.status, "reason": det.reason,
+                                                          "frame_index": pf.frame.index},
+                                       t_device_ns=pf.frame.t_device_ns, t_arrival_ns=arrival))
+            for h in pf.hits:
+                self._emit(SensorEvent("hit", int(h.t_onset_ns), {
+                    "x": float(h.x), "y": float(h.y), "uncertainty_px": float(h.uncertainty_px),
+                    "t_uncertainty_s": float(h.t_uncertainty_s), "n_frames": int(h.n_frames),
+                    "onset_frame": int(h.onset_index), "x_cam": h.x_cam, "y_cam": h.y_cam,
+                    "peak": float(h.peak), "sigma_score": float(h.sigma_score), "is_streak": bool(h.is_streak),
+                    "held": bool(h.held), "latency_s": float(h.latency_s),
+                    "onset_arrival_ns": int(h.t_arrival_ns),
+                }, t_device_ns=h.t_device_ns, t_arrival_ns=arrival))
+            if arrival - self._last_stats_ns >= self.settings["frame_stats_s"] * NS:
+                self._last_stats_ns = arrival
+                st = self.camera.stats
+                self._emit(SensorEvent("frame", arrival, {
+                    "frame_index": pf.frame.index, "exposed": st.exposed, "delivered": st.delivered,
+                    "dropped": st.dropped, "dropped_fraction": st.dropped / max(st.exposed, 1),
+                    "hits": st.hits, "suppressed": st.suppressed, "mean_level": st.level_sum / max(st.delivered, 1),
+                    "detector_status": det.status,
+                }, t_device_ns=pf.frame.t_device_ns, t_arrival_ns=arrival))
+
+    # -- events --------------------------------------------------------------
+    def _emit(self, ev: SensorEvent) -> None:
+        with self._lock:
+            self._events.append(ev)
+
+    def drain(self) -> list[SensorEvent]:
+        with self._lock:
+            out = list(self._events)
+            self._events.clear()
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        """What the rig is simulating, for the log (a 'status' event at start)."""
+        return {
+            "status": "configured",
+            "camera_size": list(self.view.camera_size), "fps": self.camera_config.fps,
+            "exposure_s": self.camera_config.exposure_s, "camera_delay_s": self.camera_config.delay_s,
+            "display_lag_s": self.display_lag_s, "latency_s": self.latency_s,
+            "projector_to_camera": np.asarray(self.view.projector_to_camera()).tolist(),
+            "strategy": self.shooter_config.strategy, "seed": list(self.seed),
+        }
