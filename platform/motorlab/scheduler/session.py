@@ -237,6 +237,7 @@ class SessionRunner:
         text = str(getattr(screen, "text", "") or "")
         kind = str(getattr(screen, "kind", "screen") or "screen")
         duration = getattr(screen, "duration_s", None)
+        wait_for_hit = bool(getattr(screen, "wait_for_hit", duration is None))
         if duration is None and self.headless:
             duration = self.cfg.headless_screen_s
         rig.log_line("info", f"{kind} screen: {text[:200]}")
@@ -246,7 +247,7 @@ class SessionRunner:
 
         def prepare(deadline: int) -> None:
             nonlocal advanced
-            if any(ev.kind == "hit" for _, ev in rig.hub.poll()) and duration is None:
+            if any(ev.kind == "hit" for _, ev in rig.hub.poll()) and wait_for_hit:
                 advanced = True
             rig.display.clear()
             rig.display.text(text)

@@ -1,0 +1,122 @@
+"""`platform run PROTOCOL.yaml [--out DIR] [--participant ID] [--resume]`."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..errors import BadInput
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run a protocol: every participant (or one), one MCAP log per session",
+        description="Runs the protocol's sessions in real time and writes one crash-safe MCAP log per session. "
+        "With --resume, continues an interrupted session at its first unfinished trial (same order and seeds); "
+        "torn logs are repaired in place (the original kept as .torn) and the rest goes to <log>.partN.mcap.",
+    )
+    p.add_argument("protocol", metavar="PROTOCOL.yaml")
+    p.add_argument("--out", metavar="DIR", default=".", help="base folder for the protocol's output paths (default: current folder)")
+    p.add_argument("--participant", metavar="ID", help="run only this participant (default: all, in protocol order)")
+    p.add_argument("--resume", action="store_true", help="continue interrupted sessions instead of refusing to overwrite them")
+    p.add_argument("--session", type=int, default=1, metavar="N", help="session number for multi-session studies (default 1)")
+    p.add_argument("--headless", action="store_true", help="no window (SDL dummy video driver); implied when there is no display")
+    p.add_argument("--no-realtime", action="store_true", help="do not ask for real-time (SCHED_FIFO) priority for the frame loop")
+    p.set_defaults(func=run)
+
+
+def _calibration(protocol: Any) -> dict[str, Any] | None:
+    cal: dict[str, Any] = {}
+    for s in protocol.sensors:
+        path = getattr(s, "calibration", None)
+        if not path:
+            continue
+        p = Path(path)
+        if not p.is_absolute() and getattr(protocol, "base_dir", None):
+            p = Path(protocol.base_dir) / p
+        entry: dict[str, Any] = {"path": str(p)}
+        try:
+            entry["content"] = json.loads(p.read_text())
+        except (OSError, ValueError):
+            pass
+        cal[s.plugin] = entry
+    return cal or None
+
+
+def run(args) -> int:
+    from rich.console import Console
+
+    from ..protocol import load_protocol, ledger_path, output_path, participants, plan_session
+    from ..scheduler import SessionConfig, SessionRunner
+    from ..scheduler.resume import existing_parts, prepare_resume, read_outcomes
+    from .run_summary import summary_table
+
+    out = Console() if sys.stdout.isatty() else Console(width=160)  # logs of a run keep whole trial keys
+    err = Console(stderr=True)
+    if args.headless or not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ["SDL_VIDEODRIVER"] = os.environ.get("SDL_VIDEODRIVER") or "dummy"
+    protocol = load_protocol(args.protocol)
+    base_dir = Path(args.out)
+    everyone = participants(protocol)
+    pids = [args.participant] if args.participant else everyone
+    raw_yaml = (protocol._source_text or "").encode() if getattr(protocol, "_source_text", None) is not None else Path(args.protocol).read_bytes()
+    resolved = protocol.model_dump(mode="json")
+    disp = protocol.display
+    for pid in pids:
+        plan = plan_session(protocol, pid, ledger_path(protocol, base_dir), session=args.session)
+        trials = plan.trials
+        base = output_path(protocol, pid, args.session, base_dir)
+        parts = existing_parts(base)
+        finished: dict[int, dict[str, Any]] = {}
+        part, path, earlier = 1, base, []
+        if parts and not args.resume:
+            raise BadInput(f"{parts[-1][1]}: a log for participant {pid} session {args.session} already exists; "
+                           "pass --resume to continue it, or choose another --out")
+        if parts:
+            st = prepare_resume(base, pid, trials)
+            for r in st.repaired:
+                err.print(f"[yellow]repaired torn log[/] {r.output}: kept {r.messages} messages (original kept as {r.output}.torn)")
+            for w in st.warnings:
+                err.print(f"[yellow]warning:[/] {w}")
+            finished, part, path, earlier = st.finished, st.next_part, st.next_path, [str(p) for p in st.parts]
+            if len(finished) >= len(trials):
+                out.print(f"{pid}: all {len(trials)} trials already finished in {', '.join(earlier)}; nothing to resume")
+                continue
+            first = min(t.index for t in trials if t.index not in finished)
+            err.print(f"{pid}: resuming at trial {first} ({len(finished)} of {len(trials)} finished) into {path}")
+
+        def progress(res, done, total, pid=pid):
+            o = res.outcome
+            what = f"{o.get('end_reason')} hits={o.get('hits')} misses={o.get('misses')} {o.get('duration_s', 0):.2f} s" if res.status == "end" else f"[red]aborted[/]: {res.reason}"
+            err.print(f"[{pid}] trial {done}/{total} {res.key}: {what}")
+
+        cfg = SessionConfig(
+            study=protocol.study,
+            participant=pid,
+            items=list(plan.items),
+            out_path=path,
+            part=part,
+            finished=finished,
+            earlier_parts=earlier,
+            seed=int(protocol.seed),
+            protocol_json=resolved,
+            protocol_yaml=raw_yaml,
+            protocol_path=str(Path(args.protocol).resolve()),
+            projector_size=tuple(disp.projector_size),
+            fullscreen=bool(disp.fullscreen),
+            frame_rate_hz=float(disp.fps),
+            calibration=_calibration(protocol),
+            realtime=not args.no_realtime,
+        )
+        err.print(f"[bold]{pid}[/]: {len(trials) - len(finished)} trials, about {plan.estimated_duration_s():.0f} s at most, log {path}")
+        result = SessionRunner(cfg, on_trial=progress).run()
+        outcomes = read_outcomes([Path(p) for p in earlier]) if earlier else {}
+        out.print(summary_table(pid, trials, result, outcomes))
+        drop = f"{result.dropped} of {result.frames} frames dropped ({100 * result.dropped / max(result.frames, 1):.2f} %)"
+        out.print(f"{pid}: log written to {result.path} ({drop})")
+    sys.stdout.flush()
+    return 0
