@@ -143,6 +143,11 @@ def positions(theta1, theta2, L1=TABLE1["L1"], L2=TABLE1["L2"]):
 # Dynamics
 # ---------------------------------------------------------------------------
 
+# cos/sin of each arm's offset (i-1) alpha: the plate sums then need only the
+# trigonometry of theta1 and theta1 - theta2, not one cos/sin per plate.
+_COS_K = np.cos(ALPHA * np.arange(N_PLATES))
+_SIN_K = np.sin(ALPHA * np.arange(N_PLATES))
+
 
 def _sums(theta1, theta2, masses):
     phi = plate_phases(theta1)
@@ -155,23 +160,63 @@ def _sums(theta1, theta2, masses):
     return P0, P1, P2, P4, C
 
 
+def viscous_torques(w1, w2, b1, b2):
+    """Damping as the paper's Eq. 3 is printed: Q1 = -b1 th1', Q2 = -(b1 + b2) th2'."""
+    return -b1 * w1, -(b1 + b2) * w2
+
+
+def coulomb_torques(w1, w2, tau_c1, tau_c2):
+    """The spec's Coulomb friction, smoothed by tanh(omega / 0.01 rad/s)."""
+    return -tau_c1 * np.tanh(w1 / COULOMB_EPS), -tau_c2 * np.tanh(w2 / COULOMB_EPS)
+
+
+def generalised_forces(w1, w2, b1, b2, tau_c1, tau_c2):
+    """Non-conservative torques (Q1, Q2) of the bearings."""
+    v1, v2 = viscous_torques(w1, w2, b1, b2)
+    c1, c2 = coulomb_torques(w1, w2, tau_c1, tau_c2)
+    return v1 + c1, v2 + c2
+
+
+def _accel_kernel(th1, w1, th2, w2, P0, A, B, Q1, Q2, L1, L2, m_st, J_st, g, arm_mass):
+    """THE equations of motion: (theta1'', theta2'') given the torques Q1, Q2.
+
+    The only place the EOM are written. Pure arithmetic on floats or numpy
+    arrays, so the vectorised path (:func:`accelerations`) calls it on
+    arrays and the compiled path (numba) on scalars. The plates enter only
+    through P0 = sum m_i, A = sum m_i cos((i-1) alpha), B = sum m_i sin((i-1) alpha):
+    with d = th1 - th2, P1 = cos(d) A - sin(d) B, P2 = sin(d) A + cos(d) B,
+    P4 = sin(th1) A + cos(th1) B, and cos(th2) = cos(th1 - d). Four
+    trigonometric calls per evaluation instead of fifteen.
+    """
+    c1 = np.cos(th1)
+    s1 = np.sin(th1)
+    d = th1 - th2
+    cd = np.cos(d)
+    sd = np.sin(d)
+    c2 = c1 * cd + s1 * sd
+    P1 = cd * A - sd * B
+    P2 = sd * A + cd * B
+    P4 = s1 * A + c1 * B
+    P3 = P0 + m_st
+    L1L2 = L1 * L2
+    M11 = J_st + L1 * L1 * P0
+    M12 = L1L2 * P2
+    M22 = L2 * L2 * (P3 + arm_mass / 3.0)
+    r1 = Q1 + g * L1 * P4 + L1L2 * P1 * w2 * w2
+    r2 = Q2 + g * L2 * c2 * (P3 + arm_mass / 2.0) - L1L2 * P1 * w1 * w1
+    det = M11 * M22 - M12 * M12
+    return (M22 * r1 - M12 * r2) / det, (M11 * r2 - M12 * r1) / det
+
+
 def accelerations(x: np.ndarray, masses: np.ndarray, p: StarParams) -> tuple[np.ndarray, np.ndarray]:
     """(theta1'', theta2'') for states x (N,4) = [th1, th1', th2, th2'] and masses (N,5)."""
-    th1, w1, th2, w2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-    P0, P1, P2, P4, _ = _sums(th1, th2, masses)
-    P3 = P0 + p.m_st
-    L1L2 = p.L1 * p.L2
-    M11 = p.J_st + p.L1 * p.L1 * P0
-    M12 = L1L2 * P2
-    M22 = p.L2 * p.L2 * (P3 + p.arm_mass / 3.0)
-    Q1 = -p.b1 * w1 - p.tau_c1 * np.tanh(w1 / COULOMB_EPS)
-    Q2 = -(p.b1 + p.b2) * w2 - p.tau_c2 * np.tanh(w2 / COULOMB_EPS)
-    r1 = Q1 + p.g * p.L1 * P4 + L1L2 * P1 * w2 * w2
-    r2 = Q2 + p.g * p.L2 * np.cos(th2) * (P3 + p.arm_mass / 2.0) - L1L2 * P1 * w1 * w1
-    det = M11 * M22 - M12 * M12
-    a1 = (M22 * r1 - M12 * r2) / det
-    a2 = (M11 * r2 - M12 * r1) / det
-    return a1, a2
+    masses = np.asarray(masses, dtype=float)
+    Q1, Q2 = generalised_forces(x[..., 1], x[..., 3], p.b1, p.b2, p.tau_c1, p.tau_c2)
+    return _accel_kernel(
+        x[..., 0], x[..., 1], x[..., 2], x[..., 3],
+        masses.sum(axis=-1), masses @ _COS_K, masses @ _SIN_K, Q1, Q2,
+        p.L1, p.L2, p.m_st, p.J_st, p.g, p.arm_mass,
+    )
 
 
 def derivative(x: np.ndarray, masses: np.ndarray, p: StarParams) -> np.ndarray:
@@ -287,6 +332,206 @@ def _hermite(x0, f0, x1, f1, h, s):
     return h00 * x0 + h10 * hh * f0 + h01 * x1 + h11 * hh * f1
 
 
+# ---------------------------------------------------------------------------
+# Compiled path (numba): the same kernel, one trial per loop iteration
+# ---------------------------------------------------------------------------
+#
+# A numpy call costs ~1 us whatever its size, so the vectorised loop above is
+# dominated by Python overhead for small N and by memory traffic for large N.
+# numba compiles _accel_kernel itself (no second copy of the EOM) into a
+# per-trial loop, parallel over trials. Without numba everything falls back
+# to the numpy path, with identical results to round-off.
+
+try:  # pragma: no cover - exercised by whichever branch is installed
+    import numba as _numba
+
+    _njit = _numba.njit(cache=True, fastmath=False)
+    _njit_parallel = _numba.njit(cache=True, parallel=True)
+    _prange = _numba.prange
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+    def _njit(fn):
+        return fn
+
+    _njit_parallel = _njit
+    _prange = range
+
+# Order of the parameter vector handed to compiled code.
+PARAM_VECTOR = ("L1", "L2", "b1", "b2", "m_st", "J_st", "g", "tau_c1", "tau_c2", "arm_mass", "m_plate")
+METHOD_CODES = {"rk4": 0, "heun": 1}
+
+_kernel_c = _njit(_accel_kernel)
+_viscous_c = _njit(viscous_torques)
+_coulomb_c = _njit(coulomb_torques)
+
+
+def param_vector(p: StarParams) -> np.ndarray:
+    """Parameters as float array (..., 11) in PARAM_VECTOR order, for compiled code."""
+    return np.stack(np.broadcast_arrays(*[np.asarray(getattr(p, k), dtype=float) for k in PARAM_VECTOR]), axis=-1)
+
+
+@_njit
+def _plate_sums_c(t_stage, t_mid, dep, ramp, m_plate):
+    """(P0, A, B) of one trial with the plate masses in effect at (t_stage, t_mid)."""
+    P0 = 0.0
+    A = 0.0
+    B = 0.0
+    for i in range(N_PLATES):
+        if ramp > 0.0:
+            frac = min(max((dep[i] + ramp - t_stage) / ramp, 0.0), 1.0)
+        else:
+            frac = 1.0 if t_mid < dep[i] else 0.0
+        m = m_plate * frac
+        P0 += m
+        A += m * _COS_K[i]
+        B += m * _SIN_K[i]
+    return P0, A, B
+
+
+@_njit
+def _deriv_c(x, sums, prm, out):
+    """dx/dt of one trial given its plate sums (P0, A, B)."""
+    Q1, Q2 = _viscous_c(x[1], x[3], prm[2], prm[3])
+    if prm[7] != 0.0 or prm[8] != 0.0:  # tanh is a third of the cost: skip it when unused
+        c1, c2 = _coulomb_c(x[1], x[3], prm[7], prm[8])
+        Q1 += c1
+        Q2 += c2
+    a1, a2 = _kernel_c(x[0], x[1], x[2], x[3], sums[0], sums[1], sums[2], Q1, Q2, prm[0], prm[1], prm[4], prm[5], prm[6], prm[9])
+    out[0] = x[1]
+    out[1] = a1
+    out[2] = x[3]
+    out[3] = a2
+
+
+@_njit
+def _substep_c(x, t, h, dep, ramp, prm, method, x_new, k1, work):
+    """One integrator step of length h from (t, x) into x_new; k1 gets f(t, x).
+
+    Masses of instant departures are decided at the step midpoint (a step
+    that ends exactly on a departure uses the old mass), as in the numpy path;
+    they are then constant over the step, so the plate sums are formed once.
+    """
+    t_mid = t + 0.5 * h
+    k2 = work[0]
+    k3 = work[1]
+    k4 = work[2]
+    xs = work[3]
+    s0 = _plate_sums_c(t, t_mid, dep, ramp, prm[10])
+    if ramp > 0.0:
+        s_mid = _plate_sums_c(t_mid, t_mid, dep, ramp, prm[10])
+        s_end = _plate_sums_c(t + h, t_mid, dep, ramp, prm[10])
+    else:
+        s_mid = s0
+        s_end = s0
+    _deriv_c(x, s0, prm, k1)
+    if method == 0:
+        for i in range(4):
+            xs[i] = x[i] + 0.5 * h * k1[i]
+        _deriv_c(xs, s_mid, prm, k2)
+        for i in range(4):
+            xs[i] = x[i] + 0.5 * h * k2[i]
+        _deriv_c(xs, s_mid, prm, k3)
+        for i in range(4):
+            xs[i] = x[i] + h * k3[i]
+        _deriv_c(xs, s_end, prm, k4)
+        for i in range(4):
+            x_new[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    else:
+        for i in range(4):
+            xs[i] = x[i] + h * k1[i]
+        _deriv_c(xs, s_end, prm, k2)
+        for i in range(4):
+            x_new[i] = x[i] + 0.5 * h * (k1[i] + k2[i])
+
+
+@_njit
+def _trial_c(t_out, dep, ramp, x0, prm, method, dt, out):
+    """Integrate one trial on the grid k*dt, splitting steps at mass-change times.
+
+    Fills out (M,4); returns False if the state became non-finite (the rest
+    of ``out`` is then NaN).
+    """
+    bps = np.empty(2 * N_PLATES)
+    for i in range(N_PLATES):
+        bps[i] = dep[i]
+        bps[N_PLATES + i] = dep[i] + ramp if ramp > 0.0 else np.inf
+    bps.sort()
+    nb = bps.size
+    ptr = 0
+    while ptr < nb and bps[ptr] <= 0.0:
+        ptr += 1
+    x = x0.copy()
+    x_new = np.empty(4)
+    k1 = np.empty(4)
+    f1 = np.empty(4)
+    work = np.empty((4, 4))
+    m = t_out.size
+    j = 0
+    while j < m and t_out[j] <= 0.0:
+        out[j, :] = x
+        j += 1
+    n_steps = int(math.ceil(t_out[m - 1] / dt - 1e-9))
+    t = 0.0
+    for k in range(n_steps):
+        t_next = (k + 1) * dt
+        while True:
+            bp = bps[ptr] if ptr < nb else np.inf
+            stop = min(bp, t_next)
+            h = stop - t
+            if not h > 0.0:
+                break
+            _substep_c(x, t, h, dep, ramp, prm, method, x_new, k1, work)
+            have_f1 = False
+            while j < m and t_out[j] <= stop + 1e-12:
+                if abs(stop - t_out[j]) <= 1e-12:
+                    out[j, :] = x_new
+                else:
+                    if not have_f1:
+                        _deriv_c(x_new, _plate_sums_c(stop, t + 0.5 * h, dep, ramp, prm[10]), prm, f1)
+                        have_f1 = True
+                    s = min(max((t_out[j] - t) / h, 0.0), 1.0)
+                    h00 = 2 * s**3 - 3 * s**2 + 1
+                    h10 = s**3 - 2 * s**2 + s
+                    h01 = -2 * s**3 + 3 * s**2
+                    h11 = s**3 - s**2
+                    for i in range(4):
+                        out[j, i] = h00 * x[i] + h10 * h * k1[i] + h01 * x_new[i] + h11 * h * f1[i]
+                j += 1
+            x[:] = x_new
+            t = stop
+            while ptr < nb and bps[ptr] <= t:
+                ptr += 1
+            if t >= t_next:
+                break
+        for i in range(4):
+            if not math.isfinite(x[i]):
+                out[j:, :] = np.nan
+                return False
+        if j >= m:
+            break
+    return True
+
+
+@_njit_parallel
+def _batch_c(t_out, deps, ramps, x0, prms, method, dt, out, ok):
+    for n in _prange(deps.shape[0]):
+        ok[n] = _trial_c(t_out, deps[n], ramps[n], x0[n], prms[n], method, dt, out[n])
+
+
+def substep(x: np.ndarray, t: float, h: float, departures: np.ndarray, ramp: float, prm: np.ndarray, method: str = "rk4") -> np.ndarray:
+    """One compiled integrator step of a single trial (the real-time fast path).
+
+    ``x`` (4,), ``departures`` (5,) departure start times (inf = on the star),
+    ``prm`` from :func:`param_vector`. Returns the new state; the step must not
+    straddle a departure (split it there, as :func:`simulate` does).
+    """
+    x_new = np.empty(4)
+    _substep_c(np.asarray(x, dtype=float), float(t), float(h), departures, float(ramp), prm, METHOD_CODES[method], x_new, np.empty(4), np.empty((4, 4)))
+    return x_new
+
+
 def simulate(
     t_out: np.ndarray,
     schedule: PlateSchedule,
@@ -296,6 +541,7 @@ def simulate(
     dt: float | None = None,
     event_timing: str = "exact",
     on_diverge: str = "raise",
+    backend: str = "auto",
 ) -> np.ndarray:
     """Integrate N trials from x0 (N,4) (default: rest) and sample at t_out (M,).
 
@@ -308,6 +554,10 @@ def simulate(
 
     Returns states (N, M, 4). Non-finite states raise :class:`Diverged`
     (``on_diverge="raise"``) or are left as NaN for that trial ("nan").
+
+    ``backend``: "compiled" (numba, parallel over trials), "numpy" (the
+    vectorised loop) or "auto" (compiled when numba is installed). Both run
+    the same kernel and the same step grid; they agree to round-off.
     """
     if method not in INTEGRATORS:
         raise ValueError(f"unknown integrator {method!r}; valid: {sorted(INTEGRATORS)}")
@@ -315,7 +565,7 @@ def simulate(
     dt = float(DEFAULT_DT[method] if dt is None else dt)
     if not (dt > 0 and math.isfinite(dt)):
         raise ValueError(f"step dt must be a positive finite number of seconds, got {dt!r}")
-    t_out = np.asarray(t_out, dtype=float)
+    t_out = np.ascontiguousarray(t_out, dtype=float)
     if t_out.ndim != 1 or t_out.size == 0 or np.any(np.diff(t_out) < 0) or t_out[0] < 0:
         raise ValueError("t_out must be a non-empty, non-decreasing array of times >= 0")
     n = schedule.n
@@ -327,6 +577,10 @@ def simulate(
         schedule = PlateSchedule(dep, schedule.ramp)
     elif event_timing != "exact":
         raise ValueError(f"event_timing must be 'exact' or 'frame', got {event_timing!r}")
+    if backend not in ("auto", "compiled", "numpy"):
+        raise ValueError(f"backend must be 'auto', 'compiled' or 'numpy', got {backend!r}")
+    if backend == "compiled" or (backend == "auto" and HAVE_NUMBA):
+        return _simulate_compiled(t_out, schedule, p, x, METHOD_CODES[method], dt, on_diverge)
 
     def f(xs, t_stage, t_start):
         # t_start is the sub-step start; with h known per call we pass the
@@ -389,6 +643,21 @@ def simulate(
             x[bad] = np.nan
         if j0 >= t_out.size:
             break
+    return out
+
+
+def _simulate_compiled(t_out, schedule, p, x, method_code, dt, on_diverge):
+    n = schedule.n
+    out = np.empty((n, t_out.size, 4))
+    ok = np.ones(n, dtype=np.bool_)
+    deps = np.ascontiguousarray(schedule.departures, dtype=float)
+    ramps = np.ascontiguousarray(np.broadcast_to(schedule.ramp, (n,)), dtype=float)
+    _batch_c(t_out, deps, ramps, np.ascontiguousarray(x), np.ascontiguousarray(param_vector(p)), method_code, dt, out, ok)
+    if not ok.all() and on_diverge == "raise":
+        raise Diverged(
+            f"state became non-finite (trial(s) {np.flatnonzero(~ok)[:5].tolist()}); "
+            f"try a smaller step than dt = {dt:g} s or check the parameters"
+        )
     return out
 
 
