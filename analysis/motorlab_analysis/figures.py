@@ -10,26 +10,27 @@ test can check a figure was drawn from the right data.
   locations (paper Fig. 10);
 - :func:`plot_hit_offsets`: hits in plate-centred coordinates;
 - :func:`plot_split_distributions`: split times by condition.
+
+Figures are built as bare ``matplotlib.figure.Figure`` objects, never through
+pyplot: no global figure registry to leak memory in a long report, no GUI
+backend needed on a headless machine (PNG goes through Agg), and a notebook
+still shows them inline.
 """
 
 from __future__ import annotations
 
 import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")  # headless: figures are written to files, never shown
+from motorlab.errors import BadInput
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+from .loader import SHAPES, STATE, SessionData
+from .summary import hit_offsets, shot_table
 
-from motorlab.errors import BadInput  # noqa: E402
-
-from .loader import SHAPES, STATE, SessionData  # noqa: E402
-from .summary import hit_offsets, shot_table  # noqa: E402
-
-PLATE_COLOURS = plt.get_cmap("tab10").colors
+PLATE_COLOURS = matplotlib.colormaps["tab10"].colors
 
 
 def pick_trial(data: SessionData, session: str | None = None, trial_index: int | None = None) -> tuple[str, int]:
@@ -79,7 +80,8 @@ def plot_angles(data: SessionData, session: str | None = None, trial_index: int 
     state = _trial_rows(data[STATE], session, trial_index)
     shots = shot_table(data)
     shots = shots[(shots["session"] == session) & (shots["trial_index"] == trial_index)]
-    fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
+    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    ax = fig.subplots()
     t = state["t_trial"].to_numpy(float)
     for name, colour in (("theta1", "tab:blue"), ("theta2", "tab:orange")):
         if name not in state.columns:
@@ -106,7 +108,8 @@ def plot_plate_trajectories(data: SessionData, session: str | None = None, trial
     shapes = _trial_rows(data[SHAPES], session, trial_index)
     shots = shot_table(data)
     shots = shots[(shots["session"] == session) & (shots["trial_index"] == trial_index)]
-    fig, (ax_xy, ax_t) = plt.subplots(1, 2, figsize=(11, 5), layout="constrained")
+    fig = Figure(figsize=(11, 5), layout="constrained")
+    (ax_xy, ax_t) = fig.subplots(1, 2)
     plate_ids = sorted((i for i in shapes["id"].unique() if str(i).startswith("plate")), key=_plate_key)
     for n, pid in enumerate(plate_ids):
         track = shapes[(shapes["id"] == pid) & (shapes["active"].astype(bool))]
@@ -146,7 +149,8 @@ def plot_hit_offsets(data: SessionData, offsets: pd.DataFrame | None = None) -> 
     (projector axes, y down), and the plate edge as the unit circle.
     """
     offsets = hit_offsets(data) if offsets is None else offsets
-    fig, ax = plt.subplots(figsize=(5.5, 5.5), layout="constrained")
+    fig = Figure(figsize=(5.5, 5.5), layout="constrained")
+    ax = fig.subplots()
     ax.add_patch(Circle((0, 0), 1.0, fill=False, color="k", lw=1.2, label="plate edge"))
     if len(offsets):
         groups = offsets.groupby(offsets["condition"].fillna("(none)"), sort=True)
@@ -172,7 +176,8 @@ def plot_split_distributions(shots: pd.DataFrame, by: str = "condition") -> Figu
     Group ``k`` (sorted by name) sits at x = k + 1; its dots are the collection
     labelled with the group's name, y = the splits.
     """
-    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    fig = Figure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.subplots()
     usable = shots.dropna(subset=["split_s"]) if len(shots) else shots
     if not len(usable):
         ax.text(0.5, 0.5, "no shots", ha="center", va="center", transform=ax.transAxes)
@@ -191,4 +196,3 @@ def plot_split_distributions(shots: pd.DataFrame, by: str = "condition") -> Figu
 
 def save(fig: Figure, path) -> None:
     fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -261,3 +261,24 @@ def _shape_rows(base: dict, data: dict) -> list[dict[str, Any]]:
     frame_fields = _flatten({k: v for k, v in data.items() if k != "shapes"})
     shapes = data.get("shapes") or []
     return [{**base, **frame_fields, **_flatten(s)} for s in shapes if isinstance(s, dict)]
+
+
+def logs_from_env(var: str, runs_dir: str | Path = "runs", newest_only: bool = False) -> list[Path]:
+    """Logs named by environment variable ``var`` (paths or directories, ``os.pathsep``-separated),
+    else those under ``runs_dir`` (relative to the working directory or the repository root):
+    the newest one if ``newest_only``, else all. Used by the notebooks in ``analysis/``.
+    """
+    import os
+
+    value = os.environ.get(var, "").strip()
+    if value:
+        return [Path(p) for p in value.split(os.pathsep) if p]
+    repo_root = Path(__file__).resolve().parents[2]
+    for base in (Path.cwd() / runs_dir, repo_root / runs_dir):
+        found = sorted(base.rglob("*.mcap"), key=lambda p: p.stat().st_mtime) if base.is_dir() else []
+        if found:
+            return found[-1:] if newest_only else found
+    raise BadInput(
+        f"no session log: set {var} to a .mcap file (or a directory of them), "
+        f"or run `platform run protocols/pilot.yaml` so that {runs_dir}/ holds one"
+    )
