@@ -1,0 +1,175 @@
+"""The target's geometry in pixels, found from the video itself.
+
+The star centre moves on a circle of radius L2 about the hinge pivot, so a
+circle fitted to the tracked star centres gives the pivot and L2 in pixels:
+no metric calibration, no tape measure. The fit is Kasa's algebraic circle
+(linear least squares, a good start) refined by a robust geometric fit
+(radial residuals, soft-L1 loss, so a few bad centroids do not drag it).
+
+Then the angles follow the spec's conventions (shared/spec/measured-data.md),
+with image rows pointing down and the world's y pointing up:
+
+    star - pivot = (-L2 cos th2, -L2 sin th2)
+    arm direction (plate 4, i = 4) = (-sin(th1 + 3 alpha), cos(th1 + 3 alpha))
+
+Camera roll is taken from the rest pose: at rest the star hangs straight
+below the pivot (th2 = pi/2), which defines "down" in the image.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from deathstar.dynamics import ALPHA
+
+from motorlab.errors import BadInput
+
+COLOURED_PLATE = 4  # the activator plate; its arm is the coloured one
+ARM_PHASE = (COLOURED_PLATE - 1) * ALPHA  # phi_4 = theta1 + 3 alpha
+
+
+@dataclass(frozen=True)
+class CircleFit:
+    cx: float
+    cy: float
+    r: float
+    rms_px: float
+    arc_rad: float  # angle the data span around the centre: a short arc fits poorly
+
+
+def kasa_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Algebraic circle fit: solve x^2 + y^2 + D x + E y + F = 0 in least squares."""
+    A = np.column_stack([x, y, np.ones_like(x)])
+    b = -(x * x + y * y)
+    (D, E, F), *_ = np.linalg.lstsq(A, b, rcond=None)
+    cx, cy = -D / 2, -E / 2
+    return float(cx), float(cy), float(math.sqrt(max(cx * cx + cy * cy - F, 0.0)))
+
+
+def _arc(x, y, cx, cy) -> float:
+    """Angle spanned by the points around (cx, cy), robust to wrap-around."""
+    a = np.sort(np.arctan2(y - cy, x - cx))
+    if a.size < 2:
+        return 0.0
+    gaps = np.diff(np.concatenate([a, [a[0] + 2 * math.pi]]))
+    return float(2 * math.pi - gaps.max())
+
+
+def fit_circle(x: np.ndarray, y: np.ndarray, loss_scale_px: float = 1.0) -> CircleFit:
+    """Kasa start, then a robust geometric fit of the radial distances."""
+    x, y = _finite(x, y)
+    cx, cy, r = kasa_fit(x, y)
+
+    def resid(p):
+        return np.hypot(x - p[0], y - p[1]) - p[2]
+
+    sol = least_squares(resid, [cx, cy, r], loss="soft_l1", f_scale=loss_scale_px)
+    cx, cy, r = sol.x
+    res = resid(sol.x)
+    return CircleFit(float(cx), float(cy), float(abs(r)), float(np.sqrt(np.median(res * res))), _arc(x, y, cx, cy))
+
+
+def _finite(x, y):
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 10:
+        raise BadInput(f"only {int(ok.sum())} usable star positions to fit the pivot circle (need >= 10); check --hsv-star and --roi with --preview")
+    return x[ok], y[ok]
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Pivot (image pixels), lengths in pixels and the camera roll (rad)."""
+
+    pivot_u: float
+    pivot_v: float
+    L2_px: float
+    L1_px: float | None
+    roll_rad: float
+    circle_rms_px: float
+    arc_rad: float
+    method: str  # "circle fit", or "level camera, known radius" for short arcs
+
+    def as_dict(self) -> dict:
+        return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
+
+
+MIN_ARC_RAD = 0.6  # below this the free circle fit's radius is unreliable
+
+
+def find_pivot(u: np.ndarray, v: np.ndarray, rest_u: np.ndarray, rest_v: np.ndarray, L2_prior_px: float | None) -> tuple[CircleFit, str]:
+    """Pivot circle from star centres (image pixels); falls back to a known radius on short arcs."""
+    free = fit_circle(u, v)
+    plausible = L2_prior_px is None or abs(free.r / L2_prior_px - 1.0) < 0.15
+    if free.arc_rad >= MIN_ARC_RAD and plausible:
+        return free, "circle fit"
+    if L2_prior_px is None:
+        raise BadInput(
+            f"the star swings over only {free.arc_rad:.2f} rad of its circle (need >= {MIN_ARC_RAD}), too little to find the pivot, "
+            "and no plates were found to give the scale; check --hsv-plate with --preview, or track a trial with a larger swing"
+        )
+    # Too short an arc to see curvature: assume a level camera, pivot straight above the rest position.
+    ru = float(np.median(rest_u)) if rest_u.size else float(np.nanmedian(u))
+    rv = float(np.median(rest_v)) if rest_v.size else float(np.nanmedian(v))
+    res = np.hypot(np.asarray(u) - ru, np.asarray(v) - (rv - L2_prior_px)) - L2_prior_px
+    res = res[np.isfinite(res)]
+    return CircleFit(ru, rv - L2_prior_px, L2_prior_px, float(np.sqrt(np.median(res * res))), free.arc_rad), "level camera, known radius"
+
+
+def camera_roll(pivot_u: float, pivot_v: float, rest_u: np.ndarray, rest_v: np.ndarray) -> float:
+    """Angle by which the image is rolled, from where the star hangs at rest.
+
+    Positive when the image's 'down' is rotated counter-clockwise from the
+    true down (as seen with y up). Returns 0 when no rest frames are known.
+    """
+    if rest_u.size == 0:
+        return 0.0
+    du = float(np.median(rest_u)) - pivot_u
+    dy = -(float(np.median(rest_v)) - pivot_v)
+    # True down is angle -pi/2 (y up); measured direction atan2(dy, du).
+    return math.atan2(dy, du) + math.pi / 2
+
+
+def to_world(geom: Geometry, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Image pixels -> pivot-centred, y-up, roll-corrected coordinates (pixels)."""
+    x = np.asarray(u, dtype=float) - geom.pivot_u
+    y = -(np.asarray(v, dtype=float) - geom.pivot_v)
+    c, s = math.cos(-geom.roll_rad), math.sin(-geom.roll_rad)
+    return c * x - s * y, s * x + c * y
+
+
+def theta2_from_star(geom: Geometry, star_u, star_v) -> np.ndarray:
+    """Hinge angle from the left-pointing horizontal (rest = pi/2), wrapped to (-pi, pi]."""
+    x, y = to_world(geom, star_u, star_v)
+    return np.arctan2(-y, -x)
+
+
+def theta1_from_arm(geom: Geometry, star_u, star_v, arm_u, arm_v) -> np.ndarray:
+    """Star angle from the coloured (plate-4) arm: phi_4 - 3 alpha, wrapped to (-pi, pi]."""
+    xs, ys = to_world(geom, star_u, star_v)
+    xa, ya = to_world(geom, arm_u, arm_v)
+    ax, ay = xa - xs, ya - ys
+    phi4 = np.arctan2(-ax, ay)
+    return np.angle(np.exp(1j * (phi4 - ARM_PHASE)))
+
+
+def unwrap_from(angles: np.ndarray, start: float, history: int = 3) -> np.ndarray:
+    """Unwrap a track with gaps, each sample to within pi of the median of the last few kept ones.
+
+    np.unwrap follows every difference, so one wild sample can slip the whole
+    rest of a track by 2 pi; a median of recent samples ignores a lone spike.
+    """
+    out = np.full(angles.shape, np.nan)
+    recent = [start]
+    for k, a in enumerate(angles):
+        if not np.isfinite(a):
+            continue
+        ref = float(np.median(recent[-history:]))
+        out[k] = a + 2 * math.pi * round((ref - a) / (2 * math.pi))
+        recent.append(out[k])
+    return out

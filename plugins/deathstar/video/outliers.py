@@ -1,0 +1,96 @@
+"""Automatic rejection of gross tracking errors: flagged samples become gaps (NaN).
+
+Two independent tests, each counted separately so a user can see why data
+went missing:
+
+* blob gate: a blob whose area jumps away from its running median (smoke
+  hiding part of the star, a hull merging with it, dust) gives a biased
+  centroid even when the angle looks plausible;
+* angle gate: a Hampel-style test against a robust local quadratic fitted
+  to the neighbours (excluding the sample itself). A quadratic, not a
+  median, because at 24 fps the star turns fast enough that a running
+  median lags a smooth but curved track.
+
+Nothing is interpolated: a rejected sample stays empty.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+MAD_TO_SIGMA = 1.4826
+
+
+def running_median(x: np.ndarray, window: int) -> np.ndarray:
+    """Median over a centred window, ignoring NaN (returns NaN where the window is empty)."""
+    x = np.asarray(x, dtype=float)
+    half = window // 2
+    padded = np.pad(x, half, mode="constant", constant_values=np.nan)
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1)
+    with warnings.catch_warnings():  # all-NaN windows are expected at long gaps
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(windows, axis=1)
+
+
+def area_gate(area: np.ndarray, window: int, tolerance: float) -> np.ndarray:
+    """True where a blob's area is within +-tolerance (fraction) of its running median."""
+    ref = running_median(area, window)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.abs(area / ref - 1.0)
+    return np.isfinite(rel) & (rel <= tolerance)
+
+
+def local_quadratic_residuals(t: np.ndarray, x: np.ndarray, half: int) -> np.ndarray:
+    """x[k] minus a quadratic fitted to its neighbours within +-half samples (itself left out).
+
+    Two passes: the second refits without neighbours the first found far off,
+    so a run of two or three bad samples cannot hide each other.
+    """
+    n = x.size
+    res = np.full(n, np.nan)
+    ok = np.isfinite(x)
+    for k in range(n):
+        if not ok[k]:
+            continue
+        lo, hi = max(0, k - half), min(n, k + half + 1)
+        idx = np.arange(lo, hi)
+        idx = idx[(idx != k) & ok[lo:hi]]
+        if idx.size < 4:
+            continue
+        tt = t[idx] - t[k]
+        xx = x[idx]
+        for _ in range(2):
+            A = np.column_stack([np.ones_like(tt), tt, tt * tt])
+            coef, *_ = np.linalg.lstsq(A, xx, rcond=None)
+            r = xx - A @ coef
+            s = MAD_TO_SIGMA * np.median(np.abs(r)) + 1e-9
+            keep = np.abs(r) <= 3.0 * s + 1e-6
+            if keep.all() or keep.sum() < 4:
+                break
+            tt, xx = tt[keep], xx[keep]
+        res[k] = x[k] - coef[0]
+    return res
+
+
+def angle_gate(t: np.ndarray, x: np.ndarray, half: int, n_sigma: float, floor: float) -> tuple[np.ndarray, float]:
+    """True where the sample agrees with its neighbours. Returns (keep, threshold used, rad).
+
+    The threshold is n_sigma robust standard deviations of all residuals of
+    the track, but never below ``floor`` (rad): on clean data the noise is
+    tiny and a bare n-sigma rule would reject perfectly good samples.
+    """
+    res = local_quadratic_residuals(t, x, half)
+    finite = np.isfinite(res)
+    sigma = MAD_TO_SIGMA * np.median(np.abs(res[finite])) if finite.any() else 0.0
+    thr = max(n_sigma * sigma, floor)
+    keep = finite & (np.abs(res) <= thr)
+    # Samples with too few neighbours to judge keep their value if they are finite.
+    keep |= np.isfinite(x) & ~finite
+    return keep, float(thr)
+
+
+def frames(seconds: float, fps: float, minimum: int) -> int:
+    return max(minimum, int(round(seconds * fps)))
+

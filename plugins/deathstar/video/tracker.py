@@ -1,0 +1,297 @@
+"""Per-frame blob measurements and the whole video -> angles pipeline.
+
+Following the paper's Section 3: crop to a region of interest, segment the
+paint by colour (HSV boxes, see :mod:`deathstar.video.paint`), take blob
+centroids of the star, its coloured arm and the fixed anchor(s), subtract
+camera motion using the anchor, and turn the centroids into theta1/theta2
+(:mod:`deathstar.video.geometry`). Unlike the paper, bad frames are not
+fixed by hand: :mod:`deathstar.video.outliers` rejects them and they stay
+empty.
+
+The star blob is the star paint together with the coloured arm; its centre
+is the hub's (see :func:`hub_centre`). The arm is the arm-coloured paint
+inside the star blob, so a plate flying off or a stray blue object elsewhere
+is ignored; its direction is the blob's long axis.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from motorlab.errors import BadInput
+
+from . import geometry as geo
+from . import outliers
+from .media import iter_frames, video_info
+from .paint import DEFAULT_ANCHOR, DEFAULT_ARM, DEFAULT_PLATE, DEFAULT_STAR, HSVRange
+
+
+@dataclass(frozen=True)
+class TrackSettings:
+    star: HSVRange = DEFAULT_STAR
+    arm: HSVRange = DEFAULT_ARM
+    anchor: HSVRange = DEFAULT_ANCHOR
+    plate: HSVRange = DEFAULT_PLATE
+    roi: tuple[int, int, int, int] | None = None  # x, y, w, h in image pixels
+    min_blob_px: int = 12
+    arm_direction: str = "axis"  # "axis": the arm blob's long axis; "centroid": star centre -> arm centroid
+    area_window_s: float = 0.5
+    area_tolerance: float = 0.2  # star/arm blob area may differ this much from its running median
+    angle_window_s: float = 0.04  # half-window of the local quadratic (at least 3 frames)
+    angle_n_sigma: float = 5.0
+    angle_floor_rad: float = 0.03
+
+
+@dataclass
+class FrameBlobs:
+    """Centroids (u, v) in full-image pixels and blob areas of one frame (NaN when absent)."""
+
+    star: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    arm: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    anchors: list[tuple[float, float, float]] = field(default_factory=list)  # (u, v, area), left to right
+    plate_dist: float = math.nan  # median distance of the white plates from the star centre
+
+
+def hsv_mask(hsv: np.ndarray, r: HSVRange) -> np.ndarray:
+    if r.h_lo <= r.h_hi:
+        return cv2.inRange(hsv, (r.h_lo, r.s_lo, r.v_lo), (r.h_hi, r.s_hi, r.v_hi))
+    lo = cv2.inRange(hsv, (r.h_lo, r.s_lo, r.v_lo), (179, r.s_hi, r.v_hi))
+    hi = cv2.inRange(hsv, (0, r.s_lo, r.v_lo), (r.h_hi, r.s_hi, r.v_hi))
+    return lo | hi
+
+
+def _components(mask: np.ndarray, min_px: int):
+    n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    keep = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= min_px]
+    return labels, stats, cents, keep
+
+
+def hub_centre(mask: np.ndarray, stat: np.ndarray) -> tuple[float, float]:
+    """Centre of the star's hub: the thickest part of its blob.
+
+    Not the blob's centroid: each plate hides the end of its arm, so the
+    blob's centroid moves every time a plate leaves. The hub is the only
+    place far (in distance-transform terms) from every edge; the pixels
+    deeper than half the maximum depth form a disc around its centre.
+    """
+    x, y, w, h = (int(stat[cv2.CC_STAT_LEFT]), int(stat[cv2.CC_STAT_TOP]), int(stat[cv2.CC_STAT_WIDTH]), int(stat[cv2.CC_STAT_HEIGHT]))
+    sub = np.pad(mask[y : y + h, x : x + w], 1)
+    depth = cv2.distanceTransform(sub, cv2.DIST_L2, 5)
+    core = (depth >= 0.5 * depth.max()).astype(np.uint8)
+    n, labels, stats, cents = cv2.connectedComponentsWithStats(core)
+    peak = np.unravel_index(int(np.argmax(depth)), depth.shape)
+    k = labels[peak]
+    weights = np.where(labels == k, depth, 0.0)
+    total = weights.sum()
+    vv, uu = np.indices(depth.shape)
+    return float((uu * weights).sum() / total) + x - 1, float((vv * weights).sum() / total) + y - 1
+
+
+def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) -> tuple[FrameBlobs, dict[str, np.ndarray]]:
+    """Blob centroids of one frame; also the masks (for the preview image)."""
+    x0, y0 = 0, 0
+    if s.roi is not None:
+        x0, y0, w, h = s.roi
+        bgr = bgr[y0 : y0 + h, x0 : x0 + w]
+    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+    m_star = hsv_mask(hsv, s.star)
+    m_arm = hsv_mask(hsv, s.arm)
+    m_anchor = hsv_mask(hsv, s.anchor)
+    out = FrameBlobs()
+
+    # Star: the largest blob of star paint plus arm paint.
+    body = cv2.morphologyEx(m_star | m_arm, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    labels, stats, cents, keep = _components(body, s.min_blob_px)
+    star_label = None
+    if keep:
+        star_label = max(keep, key=lambda k: stats[k, cv2.CC_STAT_AREA])
+        star_mask = (labels == star_label).astype(np.uint8)
+        hu, hv = hub_centre(star_mask, stats[star_label])
+        out.star = (hu + x0, hv + y0, float(stats[star_label, cv2.CC_STAT_AREA]))
+        # Arm: arm paint inside that star blob.
+        arm_in = cv2.bitwise_and(m_arm, m_arm, mask=star_mask)
+        a_labels, a_stats, _, a_keep = _components(arm_in, max(3, s.min_blob_px // 3))
+        if a_keep:
+            k = max(a_keep, key=lambda j: a_stats[j, cv2.CC_STAT_AREA])
+            mo = cv2.moments((a_labels == k).astype(np.uint8), binaryImage=True)
+            au, av = mo["m10"] / mo["m00"] + x0, mo["m01"] / mo["m00"] + y0
+            if s.arm_direction == "axis":
+                # The arm's long axis (second moments) points from the hub to the plate; partial
+                # occlusion of one end moves the centroid along the axis but barely turns it.
+                psi = 0.5 * math.atan2(2 * mo["mu11"], mo["mu20"] - mo["mu02"])
+                du, dv = math.cos(psi), math.sin(psi)
+                ru, rv = au - out.star[0], av - out.star[1]
+                if du * ru + dv * rv < 0:
+                    du, dv = -du, -dv
+                reach = math.hypot(ru, rv)
+                au, av = out.star[0] + du * reach, out.star[1] + dv * reach
+            out.arm = (au, av, mo["m00"])
+
+    # Anchors: the two largest anchor blobs, left to right (one is enough for translation).
+    labels_a, stats_a, _, keep_a = _components(m_anchor, s.min_blob_px)
+    for k in sorted(keep_a, key=lambda j: -stats_a[j, cv2.CC_STAT_AREA])[:2]:
+        mo = cv2.moments((labels_a == k).astype(np.uint8), binaryImage=True)
+        out.anchors.append((mo["m10"] / mo["m00"] + x0, mo["m01"] / mo["m00"] + y0, mo["m00"]))
+    out.anchors.sort()
+
+    masks = {"star": m_star, "arm": m_arm, "anchor": m_anchor}
+    if want_plates and star_label is not None:
+        m_plate = hsv_mask(hsv, s.plate)
+        p_labels, p_stats, p_cents, p_keep = _components(m_plate, s.min_blob_px)
+        d = [math.hypot(p_cents[k][0] + x0 - out.star[0], p_cents[k][1] + y0 - out.star[1]) for k in p_keep]
+        if d:
+            out.plate_dist = float(np.median(d))
+        masks["plate"] = m_plate
+    return out, masks
+
+
+@dataclass
+class TrackResult:
+    frames: pd.DataFrame  # per frame: tau, t, theta1, theta2, raw values and the reason for every rejection
+    geometry: geo.Geometry
+    fps: float
+    rejected: dict[str, int]
+    t0_video_s: float  # video time of t = 0
+
+
+def _camera_motion(anchors: list[list[tuple[float, float, float]]], window: int, tolerance: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per-frame similarity transform (2x3) that maps a frame's pixels back onto the reference frame.
+
+    Reference = the median anchor positions over the whole video. An anchor
+    whose blob area strays from its running median (smoke or a hull over it)
+    is not trusted in that frame. With both of two anchors trusted: rotation,
+    scale and translation; with one: translation only (the roll of a shaking
+    camera is a fraction of a degree); with none: NaN (the frame is dropped).
+    """
+    n = len(anchors)
+    counts = np.array([len(a) for a in anchors])
+    n_ref = int(np.bincount(counts).argmax()) if n else 0
+    if n_ref == 0:
+        return np.full((n, 2, 3), np.nan), np.zeros(n, bool), 0
+    pts = np.full((n, n_ref, 3), np.nan)
+    for k, a in enumerate(anchors):
+        if len(a) == n_ref:
+            pts[k] = a
+    trusted = np.stack([outliers.area_gate(pts[:, j, 2], window, tolerance) for j in range(n_ref)], axis=1)
+    pts[~trusted] = np.nan
+    ref = np.nanmedian(pts[:, :, :2], axis=0)
+    M = np.full((n, 2, 3), np.nan)
+    for k in range(n):
+        ok = trusted[k]
+        if n_ref >= 2 and ok.all():
+            # Similarity from two point pairs, via complex numbers: z_ref = a z + b.
+            z = pts[k, :, 0] + 1j * pts[k, :, 1]
+            zr = ref[:, 0] + 1j * ref[:, 1]
+            a = (zr[1] - zr[0]) / (z[1] - z[0])
+            b = zr[0] - a * z[0]
+            M[k] = [[a.real, -a.imag, b.real], [a.imag, a.real, b.imag]]
+        elif ok.any():
+            j = int(np.flatnonzero(ok)[0])
+            d = ref[j] - pts[k, j, :2]
+            M[k] = [[1, 0, d[0]], [0, 1, d[1]]]
+    good = np.all(np.isfinite(M.reshape(n, -1)), axis=1)
+    return M, good, n_ref
+
+
+def _apply(M: np.ndarray, u: np.ndarray, v: np.ndarray):
+    return M[:, 0, 0] * u + M[:, 0, 1] * v + M[:, 0, 2], M[:, 1, 0] * u + M[:, 1, 1] * v + M[:, 1, 2]
+
+
+def measure_video(path: Path, s: TrackSettings, plate_every: int = 10) -> tuple[pd.DataFrame, float]:
+    """Raw blob measurements of every frame (full-image pixels) and the frame rate."""
+    info = video_info(path)
+    if s.roi is not None:
+        x, y, w, h = s.roi
+        if x < 0 or y < 0 or w <= 0 or h <= 0 or x + w > info["width"] or y + h > info["height"]:
+            raise BadInput(f"--roi {x},{y},{w},{h} does not fit inside the {info['width']}x{info['height']} video {path}")
+    rows, anchors = [], []
+    for k, (tau, bgr) in enumerate(iter_frames(path)):
+        blobs, _ = measure_frame(bgr, s, want_plates=(k % plate_every == 0))
+        rows.append((tau, *blobs.star, *blobs.arm, blobs.plate_dist, len(blobs.anchors)))
+        anchors.append(blobs.anchors)
+    if not rows:
+        raise BadInput(f"{path}: the video has no frames")
+    df = pd.DataFrame(rows, columns=["tau", "star_u", "star_v", "star_area", "arm_u", "arm_v", "arm_area", "plate_dist", "n_anchors"])
+    df.attrs["anchors"] = anchors
+    return df, info["fps"]
+
+
+def track(
+    path: Path,
+    t0_video_s: float,
+    s: TrackSettings = TrackSettings(),
+    nominal_L2_over_L1: float = 0.80 / 0.73,
+    raw: pd.DataFrame | None = None,
+    fps: float | None = None,
+) -> TrackResult:
+    """Video -> theta1/theta2 per frame. ``t0_video_s``: video time when plate 4 leaves (t = 0)."""
+    if raw is None:
+        raw, fps = measure_video(path, s)
+    df = raw.copy()
+    n = len(df)
+    reason = np.array([""] * n, dtype=object)
+
+    def flag(mask, why):
+        new = mask & (reason == "")
+        reason[new] = why
+
+    win = outliers.frames(s.area_window_s, fps, 5)
+    M, cam_ok, n_anchor = _camera_motion(df.attrs.get("anchors", [[]] * n), win, s.area_tolerance)
+    if n_anchor == 0:
+        raise BadInput(f"{path}: no anchor blob found in any frame, so camera shake cannot be removed; adjust --hsv-anchor (now {s.anchor.as_text()}) or --roi, and check with --preview")
+    flag(~cam_ok, "anchor_missing")
+    su, sv = _apply(M, df.star_u.to_numpy(), df.star_v.to_numpy())
+    au, av_ = _apply(M, df.arm_u.to_numpy(), df.arm_v.to_numpy())
+    flag(~np.isfinite(df.star_u.to_numpy()), "star_missing")
+    flag(~np.isfinite(df.arm_u.to_numpy()), "arm_missing")
+
+    # Blob-area gate (smoke over the star, a hull stuck to it).
+    star_ok = outliers.area_gate(df.star_area.to_numpy(), win, s.area_tolerance)
+    arm_ok = outliers.area_gate(df.arm_area.to_numpy(), win, s.area_tolerance)
+    flag(~star_ok, "star_area")
+    flag(~arm_ok, "arm_area")
+
+    # Geometry from the frames that passed so far.
+    tau = df.tau.to_numpy()
+    good = reason == ""
+    rest = good & (tau < t0_video_s - 0.02)
+    plate_d = df.plate_dist.to_numpy()
+    L1_px = float(np.nanmedian(plate_d)) if np.isfinite(plate_d).any() else None
+    L2_prior = L1_px * nominal_L2_over_L1 if L1_px else None
+    circle, method = geo.find_pivot(su[good], sv[good], su[rest], sv[rest], L2_prior)
+    roll = geo.camera_roll(circle.cx, circle.cy, su[rest], sv[rest]) if method == "circle fit" else 0.0
+    g = geo.Geometry(circle.cx, circle.cy, circle.r, L1_px, roll, circle.rms_px, circle.arc_rad, method)
+
+    th2_w = geo.theta2_from_star(g, su, sv)
+    th1_w = geo.theta1_from_arm(g, su, sv, au, av_)
+    th2 = geo.unwrap_from(np.where(good, th2_w, np.nan), math.pi / 2)
+    th1 = geo.unwrap_from(np.where(good, th1_w, np.nan), 0.0)
+
+    # Angle gates on what is left; a bad star centre spoils both angles.
+    half = outliers.frames(s.angle_window_s, fps, 3)
+    keep2, thr2 = outliers.angle_gate(tau, th2, half, s.angle_n_sigma, s.angle_floor_rad)
+    flag(good & ~keep2, "theta2_jump")
+    good = reason == ""
+    keep1, thr1 = outliers.angle_gate(tau, np.where(good, th1, np.nan), half, s.angle_n_sigma, s.angle_floor_rad)
+    flag(good & ~keep1, "theta1_jump")
+    good = reason == ""
+
+    out = pd.DataFrame({
+        "tau": tau,
+        "t": tau - t0_video_s,
+        "theta1": np.where(good, th1, np.nan),
+        "theta2": np.where(good, th2, np.nan),
+        "theta1_raw": th1_w,
+        "theta2_raw": th2_w,
+        "rejected": reason,
+    })
+    counts = {k: int((reason == k).sum()) for k in sorted(set(reason) - {""})}
+    counts["total"] = int((reason != "").sum())
+    counts["frames"] = n
+    return TrackResult(out, g, float(fps), counts, float(t0_video_s))
