@@ -66,6 +66,11 @@ def check_is_mcap(path: Path) -> None:
         raise BadInput(f"{path}: is a directory, not a session log; give a .mcap file")
     with path.open("rb") as fh:
         magic = fh.read(len(MCAP_MAGIC))
+    if not magic:
+        raise BadInput(
+            f"{path}: is empty (0 bytes): its writer died before anything reached the disk, "
+            "so there is nothing to load or salvage"
+        )
     if magic != MCAP_MAGIC:
         raise BadInput(
             f"{path}: not an MCAP file (it does not start with the MCAP magic bytes); "

@@ -164,3 +164,31 @@ def test_bad_inputs_name_the_file(tmp_path):
     empty.mkdir()
     with pytest.raises(BadInput, match="holds no .mcap"):
         load_session(empty)
+
+
+def test_any_truncation_loads_and_summarises_without_error(scripted, tmp_path):
+    """Cut the log anywhere past its header: what loads only grows with the cut, and summaries never fail."""
+    from motorlab_analysis.summary import aggregate, trial_summary
+
+    path, truth = scripted
+    raw = path.read_bytes()
+    previous = -1
+    for fraction in (0.001, 0.05, 0.2, 0.45, 0.7, 0.95, 0.9999):
+        cut = tmp_path / "cut.mcap"
+        cut.write_bytes(raw[: int(len(raw) * fraction)])
+        data = load_session(cut)
+        n = int(data.sessions.iloc[0]["n_messages"])
+        assert n >= previous and bool(data.sessions.iloc[0]["torn"])
+        previous = n
+        summary = trial_summary(data)
+        assert len(summary) <= len(truth.trials)
+        assert set(summary.get("status", [])) <= {"completed", "aborted", "incomplete"}
+        aggregate(summary)
+    assert previous == sum(len(v) for v in truth.logged.values())  # the footer alone was lost at the last cut
+
+
+def test_empty_file_is_bad_input_saying_so(tmp_path):
+    empty = tmp_path / "killed.mcap"
+    empty.write_bytes(b"")
+    with pytest.raises(BadInput, match="empty"):
+        load_session(empty)
