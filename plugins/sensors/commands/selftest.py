@@ -1,0 +1,104 @@
+"""`platform selftest [--latency S] [--drop-rate R] [-o RESULT.json]`: measure the
+round-trip latency (display flash -> camera frame) and dropped frames.
+
+On the simulated rig (the default; no hardware) the display and camera run on
+a simulated clock, faster than real time, with an injected round trip,
+dropped frames and arrival jitter, so the measurement itself can be checked.
+The result JSON (``latency_s`` in the detection pipeline's convention, the
+physical ``round_trip_s``, p5/p95 of the per-flash latency, n,
+``dropped_fraction``, ``method``) is what protocols reference as the rig's
+latency (sensors/README.md "Latency convention").
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from motorlab.errors import BadInput
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "selftest",
+        help="measure the display->camera round-trip latency and dropped frames",
+        description="Flash a patch on the display and time when the camera sees it (median of >= 20 flashes). "
+                    "Without --device this runs on the simulated rig with an injected latency.",
+    )
+    p.add_argument("--latency", type=float, default=0.1, metavar="S",
+                   help="simulated rig: injected round trip, display change to frame arrival, s (default 0.1)")
+    p.add_argument("--drop-rate", type=float, default=0.0, metavar="R", help="simulated rig: fraction of frames dropped (default 0)")
+    p.add_argument("--jitter", type=float, default=0.002, metavar="S", help="simulated rig: SD of frame arrival times, s (default 0.002)")
+    p.add_argument("--display-lag", type=float, default=0.02, metavar="S", help="simulated rig: part of the round trip spent in the projector (default 0.02)")
+    p.add_argument("--fps", type=float, default=30.0, help="simulated rig: camera frame rate (default 30)")
+    p.add_argument("--exposure", type=float, default=0.02, metavar="S", help="simulated rig: exposure time (default 0.02)")
+    p.add_argument("--flashes", type=int, default=30, metavar="N", help="number of flashes (>= 20, default 30)")
+    p.add_argument("--seed", type=int, default=0, help="simulated rig: random seed")
+    p.add_argument("-o", "--out", metavar="RESULT.json", help="write the result here")
+    p.set_defaults(func=run)
+
+
+def _check(args) -> None:
+    from ..simrig.flash_latency import MAX_ROUND_TRIP_S, MIN_FLASHES
+
+    if args.flashes < MIN_FLASHES:
+        raise BadInput(f"option --flashes={args.flashes}: need at least {MIN_FLASHES} flashes for a median")
+    if not 0 <= args.drop_rate < 0.9:
+        raise BadInput(f"option --drop-rate={args.drop_rate}: must lie in [0, 0.9)")
+    if not 5 <= args.fps <= 240:
+        raise BadInput(f"option --fps={args.fps}: must lie in [5, 240] Hz")
+    if not 0 < args.exposure <= 1.0 / args.fps:
+        raise BadInput(f"option --exposure={args.exposure}: must be > 0 and <= the frame period {1.0 / args.fps:.4f} s")
+    if not 0 <= args.jitter <= 0.02:
+        raise BadInput(f"option --jitter={args.jitter}: must lie in [0, 0.02] s")
+    if not 0 <= args.display_lag <= args.latency:
+        raise BadInput(f"option --display-lag={args.display_lag}: must lie in [0, --latency={args.latency}] s")
+    if not args.display_lag <= args.latency <= MAX_ROUND_TRIP_S or not math.isfinite(args.latency):
+        raise BadInput(f"option --latency={args.latency}: must lie in [--display-lag, {MAX_ROUND_TRIP_S}] s "
+                       "(flashes are spaced for round trips up to that)")
+
+
+def run(args) -> int:
+    from ..simrig.camera_rig import expected_latency_s
+    from ..simrig.flash_latency import SimulatedFlashRig, estimate_latency, simulate_flash_test
+
+    _check(args)
+    rig = SimulatedFlashRig(round_trip_s=args.latency, display_lag_s=args.display_lag, drop_rate=args.drop_rate,
+                            jitter_s=args.jitter, fps=args.fps, exposure_s=args.exposure)
+    t0 = time.perf_counter()
+    obs, flips, exposure = simulate_flash_test(rig, n_flashes=args.flashes, seed=args.seed)
+    res = estimate_latency(obs, flips, exposure)
+    out = res.as_dict()
+    out.update({
+        "source": "simulated_rig",
+        "injected": {"round_trip_s": args.latency, "display_lag_s": args.display_lag, "drop_rate": args.drop_rate,
+                     "jitter_s": args.jitter, "fps": args.fps, "exposure_s": args.exposure,
+                     "latency_s": expected_latency_s(rig.camera_config(), args.display_lag)},
+        "flashes": args.flashes, "seed": args.seed,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "software": _software(),
+    })
+    print(f"latency_s {res.latency_s:.4f} (round trip {res.round_trip_s:.4f} s; per flash p5 {res.p5_s:.4f}, "
+          f"p95 {res.p95_s:.4f}; n {res.n}, {res.n_partial} mid-exposure); dropped frames {res.dropped_fraction:.1%}; "
+          f"simulated rig, injected round trip {args.latency:.4f} s; {time.perf_counter() - t0:.2f} s")
+    if args.out:
+        path = Path(args.out)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(out, indent=2) + "\n")
+        except OSError as exc:
+            raise BadInput(f"-o {args.out}: cannot write the result: {exc.strerror or exc}") from exc
+        print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+def _software() -> str:
+    try:
+        from importlib.metadata import version
+
+        return f"motorlab {version('motorlab')}"
+    except Exception:
+        return "motorlab"

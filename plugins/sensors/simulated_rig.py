@@ -1,0 +1,132 @@
+"""`simulated_rig`: a synthetic shooter and NIR camera, run in real time.
+
+The default sensor of protocols/pilot.yaml. The shooter plans its shots on
+the host's main thread (inside ``poll``, the only place that reads the
+target through ``SensorContext.target_view``); a worker thread delivers the
+synthetic camera's frames at their arrival times on the session clock and
+runs them through the real detection pipeline (``sensors.pipeline``), so a
+pilot run exercises the same detector, latch, mapping and latency
+compensation as the lab's camera. Every pulse's ground truth is reported as a
+"truth" event, so hit accuracy can be measured on any run.
+
+Events: "hit" (t_ns = latency-compensated onset, x, y projector px,
+uncertainty), "truth" (true onset, position, intended element), "frame"
+(sparse statistics), "status" (configuration, detector state, errors).
+"""
+
+from __future__ import annotations
+
+import threading
+import traceback
+from typing import Any
+
+from motorlab.api import Sensor, SensorContext, SensorEvent, SensorHealth
+from motorlab.errors import BadInput
+
+from .simrig.session import SETTINGS, RigSession
+
+__all__ = ["SimulatedRigSensor"]
+
+_MAX_SLEEP_S = 0.05  # wake at least this often to notice stop()
+
+
+class SimulatedRigSensor(Sensor):
+    name = "simulated_rig"
+    version = "0.1.0"
+    settings = SETTINGS
+
+    def __init__(self) -> None:
+        self._settings: dict[str, Any] | None = None
+        self._ctx: SensorContext | None = None
+        self._rig: RigSession | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._error: str = ""
+        self._main_lock = threading.Lock()
+
+    # -- configuration -------------------------------------------------------
+    def configure(self, settings: dict[str, Any], context: SensorContext) -> None:
+        known = {p.name: p for p in SETTINGS}
+        unknown = sorted(set(settings) - set(known))
+        if unknown:
+            raise BadInput(f"sensor simulated_rig: unknown setting(s) {', '.join(unknown)}; valid: {', '.join(known)}")
+        merged = {p.name: p.default for p in SETTINGS}
+        merged.update(settings)
+        for name, value in merged.items():
+            why = known[name].check(value)
+            if why:
+                raise BadInput(f"sensor simulated_rig: setting {name}={value!r} is {why}; valid: {known[name].describe_valid()}")
+        if merged["exposure_s"] > 1.0 / merged["camera_fps"] + 1e-12:
+            raise BadInput(
+                f"sensor simulated_rig: exposure_s={merged['exposure_s']} exceeds the frame period "
+                f"1/camera_fps = {1.0 / merged['camera_fps']:.4f} s; valid: exposure_s <= 1/camera_fps")
+        self._settings = merged
+        self._ctx = context
+
+    def start(self) -> None:
+        if self._ctx is None or self._settings is None:
+            raise RuntimeError("simulated_rig: start() before configure()")
+        self.stop()
+        ctx = self._ctx
+        now = ctx.clock.now_ns()
+        self._rig = RigSession(self._settings, ctx.target_view, projector_size=tuple(ctx.projector_size),
+                               seed=int(ctx.seed), t_start_ns=now)
+        self._rig._emit(SensorEvent("status", now, self._rig.describe(), t_arrival_ns=now))
+        self._error = ""
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._camera_loop, name="simulated_rig camera", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    # -- the camera thread ----------------------------------------------------
+    def _camera_loop(self) -> None:
+        rig, clock = self._rig, self._ctx.clock
+        try:
+            while not self._stop.is_set():
+                due = rig.next_frame_arrival_ns()
+                wait = (due - clock.now_ns()) / 1e9
+                if wait > 0:
+                    self._stop.wait(min(wait, _MAX_SLEEP_S))
+                    continue
+                rig.on_camera(clock.now_ns())
+        except Exception as exc:  # report, never die silently: health() turns not ok
+            self._error = f"{type(exc).__name__}: {exc}"
+            now = clock.now_ns()
+            rig._emit(SensorEvent("status", now, {"status": "error", "reason": self._error,
+                                                  "traceback": traceback.format_exc(limit=5)}, t_arrival_ns=now))
+
+    # -- host side ------------------------------------------------------------
+    def poll(self) -> list[SensorEvent]:
+        rig = self._rig
+        if rig is None:
+            return []
+        with self._main_lock:
+            rig.on_main(self._ctx.clock.now_ns())
+        return rig.drain()
+
+    def health(self) -> SensorHealth:
+        rig = self._rig
+        alive = self._thread is not None and self._thread.is_alive()
+        ok = alive and not self._error
+        reason = self._error or ("" if alive else "camera thread not running")
+        stats = {}
+        if rig is not None:
+            st = rig.camera.stats
+            stats = {"exposed": st.exposed, "delivered": st.delivered, "dropped": st.dropped, "hits": st.hits,
+                     "detector_status": st.last_status}
+        return SensorHealth(ok=ok, reason=reason, last_frame_ns=None if rig is None else rig.last_frame_ns, stats=stats)
+
+    def begin_trial(self, trial_index: int, t0_ns: int) -> None:
+        if self._rig is not None:
+            with self._main_lock:
+                self._rig.begin_trial(trial_index, t0_ns)
+
+    def end_trial(self) -> None:
+        if self._rig is not None:
+            with self._main_lock:
+                self._rig.end_trial()
