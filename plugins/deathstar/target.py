@@ -75,7 +75,7 @@ PARAMETERS: tuple[Param, ...] = (
     Param("activator_y_px", 560.0, "px", -100000.0, 100000.0, doc="activator centre y"),
     Param("activator_radius_px", 40.0, "px", 1.0, 10000.0, doc="activator hit radius"),
     # Protocol rule.
-    Param("require_plate4_first", True, kind="bool", doc="3-Gun rule: the other plates count only after the colored plate 4"),
+    Param("require_plate4_first", False, kind="bool", doc="3-Gun rule: the other plates can be hit only after the colored plate 4"),
     # Display.
     Param("show_reset_target", True, kind="bool", doc="draw the reset target beside the elapsed time (drawn only, never hit-tested)"),
     Param("color_background", "#000000", kind="str", doc="#rrggbb"),

@@ -1,0 +1,1 @@
+"""`platform` subcommands provided by the Death Star plugin (simulate, simulate-sweep, track)."""

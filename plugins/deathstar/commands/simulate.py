@@ -1,0 +1,146 @@
+"""`platform simulate EVENTS.csv -o OUT.csv`: one trial of the baseline Death Star model.
+
+Contract: shared/spec/cli.md. EVENTS.csv has the ``t,plate`` format of
+shared/spec/measured-data.md (shots heard; plate 4 first, at
+t = -shot_to_departure_s); OUT.csv has ``t,theta1,theta2`` sampled at
+``--fps`` from 0 to ``--t-end``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from motorlab.errors import BadInput
+
+from .. import dynamics
+
+DEFAULT_FPS = 100.0
+DEFAULT_T_END = 5.0
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="simulate one Death Star trial from shot times (baseline model)",
+        description="Simulate the baseline Death Star model (paper's Lagrangian, Eq. 3 damping) for the shots in "
+        "EVENTS.csv (columns t,plate) and write t,theta1,theta2.",
+    )
+    p.add_argument("events", metavar="EVENTS.csv", help="shots heard: columns t (s), plate (1..5)")
+    p.add_argument("-o", "--out", metavar="OUT.csv", required=True, help="output CSV with columns t,theta1,theta2")
+    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help=f"output sample rate in Hz (default {DEFAULT_FPS:g})")
+    p.add_argument("--t-end", type=float, default=DEFAULT_T_END, dest="t_end", help=f"last output time in s (default {DEFAULT_T_END:g})")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a parameter (Table 1: " + ", ".join(dynamics.TABLE1) + "; also the extensions tau_c1, tau_c2, arm_mass, departure_time)")
+    p.add_argument("--integrator", default=dynamics.DEFAULT_INTEGRATOR,
+                   help=f"integration method: {', '.join(sorted(dynamics.INTEGRATORS))} (default {dynamics.DEFAULT_INTEGRATOR}; heun is the paper's Eq. 17)")
+    p.add_argument("--dt", type=float, default=None, help="integration step in s (default: rk4 1/240, heun 1/60)")
+    p.set_defaults(func=run)
+
+
+def read_events(path: Path) -> list[tuple[float, int]]:
+    """Shots (t, plate) from a ``t,plate`` CSV; errors name the file, line and field."""
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise BadInput(f"{path}: no such file; give a CSV of shots with columns t,plate (shared/spec/measured-data.md)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"{path}: cannot read it as UTF-8 text ({exc}); give a CSV with columns t,plate") from None
+    rows = list(csv.reader(text.splitlines()))
+    rows = [(i + 1, r) for i, r in enumerate(rows) if any(c.strip() for c in r)]
+    if not rows:
+        raise BadInput(f"{path}: the file is empty; it needs a header line 't,plate' and one row per shot")
+    header = [c.strip().lower() for c in rows[0][1]]
+    if "t" not in header or "plate" not in header:
+        raise BadInput(f"{path}, line {rows[0][0]}: header is {','.join(rows[0][1])!r}; it must name the columns t and plate (e.g. 't,plate')")
+    it, ip = header.index("t"), header.index("plate")
+    shots: list[tuple[float, int]] = []
+    seen: dict[int, int] = {}
+    for line, r in rows[1:]:
+        if len(r) != len(header):
+            raise BadInput(f"{path}, line {line}: {len(r)} fields, expected {len(header)} ({','.join(header)})")
+        try:
+            t = float(r[it])
+        except ValueError:
+            raise BadInput(f"{path}, line {line}, column t: {r[it].strip()!r} is not a number (seconds)") from None
+        if not math.isfinite(t):
+            raise BadInput(f"{path}, line {line}, column t: {r[it].strip()!r} is not finite; give the time the shot was heard in seconds")
+        raw = r[ip].strip()
+        try:
+            plate_f = float(raw)
+        except ValueError:
+            raise BadInput(f"{path}, line {line}, column plate: {raw!r} is not a plate number; valid: 1, 2, 3, 4, 5") from None
+        if not plate_f.is_integer() or not 1 <= plate_f <= dynamics.N_PLATES:
+            raise BadInput(f"{path}, line {line}, column plate: {raw!r} is not a plate number; valid: 1, 2, 3, 4, 5")
+        plate = int(plate_f)
+        if plate in seen:
+            raise BadInput(f"{path}, line {line}: plate {plate} is shot again (first on line {seen[plate]}); each plate leaves the star once")
+        seen[plate] = line
+        shots.append((t, plate))
+    return shots
+
+
+def parse_params(items: list[str]) -> dynamics.StarParams:
+    from motorlab.registry import did_you_mean
+
+    from ..target import PARAMETERS
+
+    ranges = {p.name: p for p in PARAMETERS}
+    values: dict[str, float] = {}
+    valid = list(dynamics.StarParams.names())
+    for item in items:
+        name, sep, raw = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise BadInput(f"--param {item!r}: expected NAME=VALUE, e.g. --param b1=0.8; names: {', '.join(valid)}")
+        if name not in valid:
+            raise BadInput(f"--param {item!r}: unknown parameter {name!r}{did_you_mean(name, valid)}; valid: {', '.join(valid)}")
+        try:
+            value = float(raw)
+        except ValueError:
+            raise BadInput(f"--param {item!r}: {raw.strip()!r} is not a number") from None
+        spec = ranges.get(name)
+        why = spec.check(value) if spec is not None else (None if math.isfinite(value) else "not finite")
+        if why is not None:
+            valid_txt = spec.describe_valid() if spec is not None else "a finite number"
+            raise BadInput(f"--param {item!r}: {why}; valid: {valid_txt}")
+        values[name] = value
+    return dynamics.StarParams.from_mapping(values)
+
+
+def run(args: argparse.Namespace) -> int:
+    from motorlab.registry import did_you_mean
+
+    if args.integrator not in dynamics.INTEGRATORS:
+        raise BadInput(f"--integrator {args.integrator!r}: unknown method{did_you_mean(args.integrator, list(dynamics.INTEGRATORS))}; "
+                       f"valid: {', '.join(sorted(dynamics.INTEGRATORS))}")
+    for flag, value in (("--fps", args.fps), ("--t-end", args.t_end), ("--dt", args.dt)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise BadInput(f"{flag} {value:g}: must be a positive finite number")
+    if args.dt is not None and args.dt > 0.1:
+        raise BadInput(f"--dt {args.dt:g}: a step above 0.1 s cannot follow the target's motion; valid: 0 < dt <= 0.1 s")
+    params = parse_params(args.param)
+    shots = read_events(Path(args.events))
+    if shots and min(shots)[1] != 4:
+        print(f"warning: {args.events}: the first shot is plate {min(shots)[1]}, not the colored plate 4; "
+              "it still defines t = 0 (it leaves the star then)", file=sys.stderr)
+    out = Path(args.out)
+    if not out.parent.exists():
+        raise BadInput(f"-o {out}: directory {out.parent} does not exist")
+    n = int(math.floor(args.t_end * args.fps + 1e-9))
+    t_out = np.arange(n + 1) / args.fps
+    try:
+        x = dynamics.simulate_events(shots, t_out, params, method=args.integrator, dt=args.dt)
+    except dynamics.Diverged as exc:
+        raise BadInput(f"simulation diverged with --integrator {args.integrator} --dt {args.dt}: {exc}") from None
+    with out.open("w", newline="") as fh:
+        fh.write("t,theta1,theta2\n")
+        for t, row in zip(t_out, x):
+            fh.write(f"{t:.10f},{row[0]:.10f},{row[2]:.10f}\n")
+    print(f"wrote {out} ({len(t_out)} samples at {args.fps:g} Hz, {args.integrator}, dt = {args.dt or dynamics.DEFAULT_DT[args.integrator]:g} s)")
+    return 0
