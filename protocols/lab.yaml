@@ -21,7 +21,7 @@ target:
 sensors:
   - plugin: nir_camera
     settings:
-      device: 0         # camera device index (/dev/video0)
+      source: "0"       # camera device index as text ("0" = /dev/video0), or a video file
     calibration: calibration/camera.json
 
 participants:

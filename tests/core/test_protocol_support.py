@@ -50,7 +50,7 @@ class FakeRig:
 class FakeCamera:
     name = "nir_camera"
     version = "0"
-    settings = (Param("device", 0, kind="int", low=0, high=63), Param("mask", "mask.png", kind="path"))
+    settings = (Param("source", "0", kind="str"), Param("mask", "mask.png", kind="path"))
 
 
 FAKES = {("target", "deathstar"): FakeStar, ("sensor", "simulated_rig"): FakeRig,
