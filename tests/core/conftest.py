@@ -1,0 +1,52 @@
+"""Fixtures for the runtime tests: headless SDL, the example plugin installed, protocol paths."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from importlib.metadata import PackageNotFoundError, distribution
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = Path(__file__).resolve().parent / "data"
+EXAMPLE = REPO / "examples" / "swinging_plate"
+
+
+def _example_installed_from_here() -> bool:
+    try:
+        dist = distribution("motorlab-swinging-plate")
+    except PackageNotFoundError:
+        return False
+    text = dist.read_text("direct_url.json") or ""
+    return EXAMPLE.as_uri() in text
+
+
+@pytest.fixture(scope="session")
+def example_plugin() -> str:
+    """Install examples/swinging_plate into this venv the way a third party would (pip install -e)."""
+    if not _example_installed_from_here():
+        r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "-e", str(EXAMPLE)],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        import importlib
+
+        importlib.invalidate_caches()
+    return "swinging_plate"
+
+
+@pytest.fixture
+def data_dir() -> Path:
+    return DATA
+
+
+def platform_cmd() -> list[str]:
+    """The `platform` console script of this interpreter's environment."""
+    exe = Path(sys.executable).with_name("platform")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "motorlab.cli"]
