@@ -54,9 +54,13 @@ def local_quadratic_residuals(t: np.ndarray, x: np.ndarray, half: int) -> np.nda
     for k in range(n):
         if not ok[k]:
             continue
-        lo, hi = max(0, k - half), min(n, k + half + 1)
-        idx = np.arange(lo, hi)
-        idx = idx[(idx != k) & ok[lo:hi]]
+        # Widen the window (up to twice) beside gaps, where the neighbours are few.
+        for reach in (half, 2 * half):
+            lo, hi = max(0, k - reach), min(n, k + reach + 1)
+            idx = np.arange(lo, hi)
+            idx = idx[(idx != k) & ok[lo:hi]]
+            if idx.size >= 4:
+                break
         if idx.size < 4:
             continue
         tt = t[idx] - t[k]
@@ -75,7 +79,7 @@ def local_quadratic_residuals(t: np.ndarray, x: np.ndarray, half: int) -> np.nda
 
 
 def angle_gate(t: np.ndarray, x: np.ndarray, half: int, n_sigma: float, floor: float) -> tuple[np.ndarray, float]:
-    """True where the sample agrees with its neighbours. Returns (keep, threshold used, rad).
+    """True where the sample agrees with its neighbours. Returns (keep, threshold in rad).
 
     The threshold is n_sigma robust standard deviations of all residuals of
     the track, but never below ``floor`` (rad): on clean data the noise is
@@ -85,9 +89,9 @@ def angle_gate(t: np.ndarray, x: np.ndarray, half: int, n_sigma: float, floor: f
     finite = np.isfinite(res)
     sigma = MAD_TO_SIGMA * np.median(np.abs(res[finite])) if finite.any() else 0.0
     thr = max(n_sigma * sigma, floor)
+    # A sample with too few neighbours to be judged (an island between gaps) is not kept:
+    # islands are where partial occlusions begin and end.
     keep = finite & (np.abs(res) <= thr)
-    # Samples with too few neighbours to judge keep their value if they are finite.
-    keep |= np.isfinite(x) & ~finite
     return keep, float(thr)
 
 

@@ -41,7 +41,7 @@ class TrackSettings:
     roi: tuple[int, int, int, int] | None = None  # x, y, w, h in image pixels
     min_blob_px: int = 12
     arm_direction: str = "axis"  # "axis": the arm blob's long axis; "centroid": star centre -> arm centroid
-    area_window_s: float = 0.5
+    area_window_s: float = 2.0  # longer than any occlusion, so the median is the unoccluded area
     area_tolerance: float = 0.2  # star/arm blob area may differ this much from its running median
     angle_window_s: float = 0.04  # half-window of the local quadratic (at least 3 frames)
     angle_n_sigma: float = 5.0
