@@ -56,7 +56,9 @@ class DetectorConfig:
     min_spot_area: int = 1
     large_margin_px: int = 12  # small components this close to a large one are rejected
     gain_jump: float = 0.12  # relative global gain change in one frame that trips the guard
-    max_bright_fraction: float = 0.02  # fraction of candidate pixels that trips the guard
+    max_bright_fraction: float = 0.25  # fraction of candidate pixels that trips the guard
+    k_isolation: float = 3.0  # a spot must be isolated at this lower threshold (sigmas) ...
+    isolation_margin_px: int = 20  # ... within this margin around it (blob edges are not)
     guard_frames: int = 3  # frames detection stays suppressed after the guard trips
     streak_min_length_px: float = 10.0  # major-axis length above which a spot is a streak
     streak_min_elongation: float = 2.5  # major / minor axis ratio of a streak
@@ -190,17 +192,19 @@ class SpotDetector:
         gain = self._global_gain(filt, bg.mean)
         jump = abs(gain / self._last_gain - 1.0)
         self._last_gain = gain
-        resid = cv2.scaleAdd(bg.mean, -gain, filt)  # filt - gain * mean
+        # Excess in background units (frame / gain - mean), where the spread was learned.
+        resid = cv2.addWeighted(filt, 1.0 / gain, bg.mean, -1.0, 0.0)
         cand = cv2.compare(resid, bg.excess, cv2.CMP_GT)
         if self.mask is not None:
             cand &= self.mask
         n_cand = cv2.countNonZero(cand)
 
-        reason = ""
+        why = []
         if jump > cfg.gain_jump:
-            reason = f"illumination jump: global brightness changed {jump * 100:.0f}% in one frame (guard at {cfg.gain_jump * 100:.0f}%)"
-        elif n_cand > cfg.max_bright_fraction * cand.size:
-            reason = f"too many bright pixels: {n_cand} ({n_cand / cand.size * 100:.1f}% of the image, guard at {cfg.max_bright_fraction * 100:.1f}%)"
+            why.append(f"illumination jump: global brightness changed {jump * 100:.0f}% in one frame (guard at {cfg.gain_jump * 100:.0f}%)")
+        if n_cand > cfg.max_bright_fraction * cand.size:
+            why.append(f"too many bright pixels: {n_cand} ({n_cand / cand.size * 100:.1f}% of the image, guard at {cfg.max_bright_fraction * 100:.1f}%)")
+        reason = "; ".join(why)
         if reason:
             self._guard_left = cfg.guard_frames
             self._guard_reason = reason
@@ -314,6 +318,8 @@ class SpotDetector:
             score = float(np.max(np.where(sub_lab, sub_res / sub_exc, 0.0))) * cfg.k_sigma
             if score < cfg.k_peak:
                 continue
+            if not self._isolated(resid, gx, gy, bw, bh):
+                continue
             spot = self._measure(img, gain, gx, gy, bw, bh, area, score)
             if spot is None:
                 continue
@@ -324,6 +330,28 @@ class SpotDetector:
             spots.append(spot)
         return spots
 
+    def _isolated(self, resid, gx, gy, bw, bh) -> bool:
+        """A laser spot stays compact at a low threshold; the edge of a moving
+        person or a lamp, broken into islands by noise at the high threshold,
+        joins up into something that runs out of the window."""
+        cfg = self.config
+        H, W = resid.shape
+        m = cfg.isolation_margin_px
+        xa, ya, xb, yb = max(0, gx - m), max(0, gy - m), min(W, gx + bw + m), min(H, gy + bh + m)
+        low = cv2.compare(resid[ya:yb, xa:xb], self._bg.excess[ya:yb, xa:xb] * (cfg.k_isolation / cfg.k_sigma), cv2.CMP_GT)
+        n, lab, st, _ = cv2.connectedComponentsWithStats(low, connectivity=8)
+        seeds = np.unique(lab[gy - ya: gy - ya + bh, gx - xa: gx - xa + bw])
+        for k in seeds:
+            if k == 0:
+                continue
+            x, y, w, h, a = st[k]
+            # touching a window edge that lies inside the image = extends beyond the margin
+            if (x == 0 and xa > 0) or (y == 0 and ya > 0) or (x + w == xb - xa and xb < W) or (y + h == yb - ya and yb < H):
+                return False
+            if w > bw + m or h > bh + m:  # runs far along the image border
+                return False
+        return True
+
     def _measure(self, img, gain, gx, gy, bw, bh, area, score) -> Spot | None:
         """Sub-pixel centroid (or streak start) from the raw image around a component."""
         cfg = self.config
@@ -333,7 +361,7 @@ class SpotDetector:
         xb, yb = min(W, gx + bw + pad), min(H, gy + bh + pad)
         raw = img[ya:yb, xa:xb].astype(np.float32)
         back = self._bg.mean[ya:yb, xa:xb] * gain
-        sd = np.sqrt(self._bg.var[ya:yb, xa:xb]) * 3.0  # raw-pixel spread ~ 3x the 3x3-filtered one
+        sd = np.sqrt(self._bg.var[ya:yb, xa:xb]) * (3.0 * gain)  # raw-pixel spread ~ 3x the 3x3-filtered one
         w = raw - back
         # Keep pixels clearly above noise so far-off noise does not drag the centroid.
         w = np.where(w > 2.0 * sd, w, 0.0)
@@ -346,11 +374,13 @@ class SpotDetector:
         peak = float(raw.max())
         dx, dy = xs - cx, ys - cy
         used = w > 0
-        # Independent pixel noise through the weighted mean; 0.05 px for the model itself.
-        var_c = float((sd[used] ** 2 * (dx[used] ** 2 + dy[used] ** 2)).sum()) / (2 * flux * flux)
+        # Independent pixel noise through the weighted mean, doubled because
+        # the noise also picks which pixels pass the cut (factor measured on
+        # synthetic spots, tests/sensors/test_detection.py); 0.02 px floor.
+        var_c = 4.0 * float((sd[used] ** 2 * (dx[used] ** 2 + dy[used] ** 2)).sum()) / (2 * flux * flux)
         spot = Spot(
             x=cx, y=cy, peak=peak, area=area, sigma_score=score, bbox=(gx, gy, bw, bh), flux=flux,
-            centroid=(cx, cy), saturated=peak >= 254.5, position_sd_px=float(np.hypot(np.sqrt(var_c), 0.05)),
+            centroid=(cx, cy), saturated=peak >= 254.5, position_sd_px=float(np.hypot(np.sqrt(var_c), 0.02)),
         )
         # Elongation from the weighted second moments.
         cxx = float((w * dx * dx).sum() / flux)

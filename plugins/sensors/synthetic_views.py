@@ -71,14 +71,28 @@ def add_streak(img, start, end, amplitude, sigma=1.3, end_brightness=0.5, step=0
 def add_blob(img, cx, cy, width=120.0, height=300.0, delta=30.0, soft=8.0) -> None:
     """A person-sized soft-edged ellipse, brighter (``delta`` > 0) or darker."""
     h, w = img.shape
-    yy, xx = np.ogrid[0:h, 0:w]
+    m = 6 * soft  # the logistic edge is negligible beyond this
+    x0, x1 = max(0, int(cx - width / 2 - m)), min(w, int(cx + width / 2 + m) + 1)
+    y0, y1 = max(0, int(cy - height / 2 - m)), min(h, int(cy + height / 2 + m) + 1)
+    if x0 >= x1 or y0 >= y1:
+        return
+    yy, xx = np.ogrid[y0:y1, x0:x1]
     r = np.sqrt(((xx - cx) / (width / 2)) ** 2 + ((yy - cy) / (height / 2)) ** 2)
-    img += delta / (1 + np.exp((r - 1) * (width / 2) / soft))
+    img[y0:y1, x0:x1] += (delta / (1 + np.exp((r - 1) * (width / 2) / soft))).astype(np.float32)
 
 
-def finish(img: np.ndarray, noise_sd: float, rng: np.random.Generator, bloom: bool = True) -> np.ndarray:
-    """Add sensor noise, bloom saturated charge into neighbours, clip and quantise to uint8."""
-    out = img + rng.normal(0.0, noise_sd, img.shape).astype(np.float32)
+def finish(img: np.ndarray, noise_sd: float, rng: np.random.Generator | None = None, bloom: bool = True) -> np.ndarray:
+    """Add sensor noise, bloom saturated charge into neighbours, clip and quantise to uint8.
+
+    With ``rng=None`` the noise comes from OpenCV's (global, seedable with
+    ``cv2.setRNGSeed``) generator, 3x faster than numpy's for long runs.
+    """
+    if rng is None:
+        noise = np.empty(img.shape, np.float32)
+        cv2.randn(noise, 0.0, float(noise_sd))
+        out = img + noise
+    else:
+        out = img + rng.normal(0.0, noise_sd, img.shape).astype(np.float32)
     if bloom and out.max() > 255:
         over = np.clip(out - 255, 0, None)
         out += cv2.GaussianBlur(over, (0, 0), 2.0) * 0.5
@@ -100,10 +114,13 @@ class SpotScene:
     drift_period_s: float = 20.0
     blob_speed_px_s: float = 0.0  # a person walking across the view; 0 = no blob
     blob_delta: float = 35.0
+    fast_noise: bool = True  # OpenCV's generator (seeded here) instead of numpy's
     rng: np.random.Generator = field(init=False)
 
     def __post_init__(self):
         self.rng = np.random.default_rng(self.seed)
+        if self.fast_noise:
+            cv2.setRNGSeed(int(self.seed))
         self.base = ambient_background(self.shape, self.level, seed=self.seed)
 
     def background(self, i: int) -> np.ndarray:
@@ -125,7 +142,7 @@ class SpotScene:
             add_gaussian_spot(img, *s)
         for s in streaks:
             add_streak(img, *s)
-        return finish(img, self.noise_sd, self.rng)
+        return finish(img, self.noise_sd, None if self.fast_noise else self.rng)
 
 
 # ---------------------------------------------------------------------------
