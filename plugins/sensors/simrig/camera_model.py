@@ -129,6 +129,11 @@ class SyntheticCamera:
         self._flicker_phase = float(rng.uniform(0, 2 * math.pi))
         self._patch_masks: dict[tuple, np.ndarray] = {}
         self._scale = view.camera_px_per_projector_px()
+        # Fresh Gaussian noise for every pixel of every frame costs more than the
+        # rest of the rendering; a bank of noise frames read at random offsets is
+        # statistically the same for the detector (no pattern repeats in practice).
+        self._pad = 32
+        self._noise_bank = rng.standard_normal((4, ch + self._pad, cw + self._pad), dtype=np.float32)
 
     # -- light sources -----------------------------------------------------
     def ambient_factor(self, t0: float, t1: float) -> float:
@@ -156,7 +161,9 @@ class SyntheticCamera:
         d2 = dy2[:, None] + dx2[None, :]
         core = np.exp(-d2 / (2 * cfg.spot_sigma_px**2))
         halo = np.exp(-d2 / (2 * cfg.bloom_sigma_px**2))
-        img[y0:y1, x0:x1] += amp * (core + cfg.bloom_fraction * halo)
+        light = amp * (core + cfg.bloom_fraction * halo)
+        shot = np.sqrt(cfg.shot_noise_gain * light) * self._rng.standard_normal(light.shape, dtype=np.float32)
+        img[y0:y1, x0:x1] += light + shot
 
     def _patch_mask(self, p: Patch) -> np.ndarray:
         key = (p.x0, p.y0, p.x1, p.y1)
@@ -171,6 +178,12 @@ class SyntheticCamera:
             m = m8.astype(np.float32)
             self._patch_masks[key] = m
         return m
+
+    def _noise(self) -> np.ndarray:
+        ch, cw = self.view.camera_size[1], self.view.camera_size[0]
+        k = int(self._rng.integers(len(self._noise_bank)))
+        dy, dx = (int(v) for v in self._rng.integers(0, self._pad, size=2))
+        return self._noise_bank[k, dy:dy + ch, dx:dx + cw]
 
     # -- frames --------------------------------------------------------------
     def render(self, t0: float, t1: float, pulses: Iterable[Pulse] = (), patches: Sequence[Patch] = ()) -> np.ndarray:
@@ -197,7 +210,9 @@ class SyntheticCamera:
             pts = geom.apply(self.H, np.column_stack([p.x + f * f * p.dx, p.y + f * f * p.dy]))
             for c in pts:
                 self._add_spot(img, float(c[0]), float(c[1]), amp / n)
-        noise_sd = np.sqrt(cfg.read_noise_dn**2 + cfg.shot_noise_gain * np.maximum(img, 0.0))
-        img += noise_sd * self._rng.standard_normal(img.shape, dtype=np.float32)
+        # Read noise plus the shot noise of the ambient light everywhere (the
+        # vignette changes the latter by < 15 %); spots add their own shot noise.
+        sd = math.sqrt(cfg.read_noise_dn**2 + cfg.shot_noise_gain * cfg.ambient_dn * self.ambient_factor(t0, t1))
+        img += np.float32(sd) * self._noise()
         np.clip(img, 0, 255, out=img)
         return (img + 0.5).astype(np.uint8)
