@@ -58,6 +58,16 @@ class TrialData:
     def n_trials(self) -> int:
         return len(self.shots)
 
+    def n_timed_events(self, trial: int) -> int:
+        """Events whose heard time can be wrong: all but the first, which defines the trial clock."""
+        return max(len(self.shots[trial]) - 1, 0)
+
+    def shifted_events(self, trial: int, offsets: np.ndarray | None) -> list[tuple[float, Any]]:
+        ev = self.shots[trial]
+        if offsets is None or len(offsets) == 0:
+            return ev
+        return [ev[0]] + [(t + float(o), lab) for (t, lab), o in zip(ev[1:], offsets)]
+
     def residuals(self, trial: int, prediction_on_grid: np.ndarray) -> np.ndarray:
         """(M, K) wrapped residual data - model for one trial; NaN where unusable or the model diverged."""
         pred = prediction_on_grid[self.index[trial]]
@@ -77,12 +87,12 @@ class Simulator:
         self.n_calls = 0
         self.n_rows = 0
 
-    def run(self, rows: Sequence[tuple[int, Any]]) -> np.ndarray:
-        """rows of (trial index, target params) -> predictions (R, G, K) on the shared grid."""
+    def run(self, rows: Sequence[tuple]) -> np.ndarray:
+        """rows of (trial index, target params[, event-time offsets]) -> predictions (R, G, K) on the shared grid."""
         if not rows:
             return np.zeros((0, self.data.t_grid.size, len(self.data.periods)))
-        shots = [self.data.shots[i] for i, _ in rows]
-        params = [p for _, p in rows]
+        shots = [self.data.shifted_events(row[0], row[2] if len(row) > 2 else None) for row in rows]
+        params = [row[1] for row in rows]
         out = self.model.simulate(shots, params, self.data.t_grid, method=self.method, dt=self.dt)
         self.n_calls += 1
         self.n_rows += len(rows)
@@ -93,39 +103,110 @@ class Simulator:
 
 @dataclass
 class Problem:
-    """Fit one extension's parameters, shared by the trials in ``train``."""
+    """Fit one extension's parameters, shared by the trials in ``train``.
+
+    With ``timing_prior_s > 0`` the heard time of every event (but each
+    trial's first, which defines its clock) gets its own nuisance offset with
+    a Gaussian prior of that width: heard shot times jitter by a few ms, and
+    in a chaotic system that error, not the camera noise, is what limits how
+    well shared parameters are determined. The offsets are fitted only on
+    training trials; held-out trials are always predicted from their heard
+    times as recorded.
+    """
 
     extension: Any
     train: np.ndarray
     base: Any
     f_scale: float
-    x: np.ndarray = None  # accepted parameter values
+    data: TrialData = None
+    timing_prior_s: float = 0.0
+    sigma: float = 0.01  # rad, noise level: weights the timing prior against the angle residuals
+    x: np.ndarray = None  # accepted values: shared parameters, then per-event offsets of each training trial
     cost: float = np.inf
-    r: np.ndarray | None = None  # residuals at x (usable samples only)
+    r: np.ndarray | None = None
     J: np.ndarray | None = None
     lam: float = 1e-2
     n_eval: int = 0
     done: bool = False
     tag: Any = None
 
+    def __post_init__(self):
+        k = len(self.extension.parameters)
+        counts = [self.data.n_timed_events(int(i)) if self.timing_prior_s > 0 else 0 for i in self.train]
+        self.slices = []
+        pos = k
+        for c in counts:
+            self.slices.append(slice(pos, pos + c))
+            pos += c
+        self.n_shared, self.n_total = k, pos
+        t = self.timing_prior_s
+        self.lo = np.concatenate([[p.low for p in self.extension.parameters], np.full(pos - k, -6 * t)]).astype(float)
+        self.hi = np.concatenate([[p.high for p in self.extension.parameters], np.full(pos - k, 6 * t)]).astype(float)
+        self.fd = np.concatenate([FD_REL_STEP * (self.hi[:k] - self.lo[:k]), np.full(pos - k, 1e-4)])
+
     @property
     def names(self) -> list[str]:
         return [p.name for p in self.extension.parameters]
 
-    @property
-    def lo(self) -> np.ndarray:
-        return np.array([p.low for p in self.extension.parameters], float)
+    def shared(self, z: np.ndarray) -> dict[str, float]:
+        return dict(zip(self.names, map(float, z[: self.n_shared])))
 
-    @property
-    def hi(self) -> np.ndarray:
-        return np.array([p.high for p in self.extension.parameters], float)
+    def params_for(self, z: np.ndarray) -> Any:
+        return self.extension.apply(self.base, self.shared(z))
 
-    def params_for(self, x: np.ndarray) -> Any:
-        return self.extension.apply(self.base, dict(zip(self.names, map(float, x))))
+    def start(self, x_shared: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(x_shared, float), np.zeros(self.n_total - self.n_shared)])
 
-    def fd_steps(self, x: np.ndarray) -> np.ndarray:
-        h = FD_REL_STEP * (self.hi - self.lo)
-        return np.where(x + h <= self.hi, h, -h)  # step inward at an upper bound
+    def rows_for(self, z: np.ndarray) -> list[tuple]:
+        """Simulation rows for the residuals at z and every finite-difference column:
+        a shared parameter moves every training trial, an event offset only its own."""
+        h = np.where(z + self.fd <= self.hi, self.fd, -self.fd)
+        self._h = h
+        sp = self.params_for(z)
+        rows = [(int(i), sp, z[s]) for i, s in zip(self.train, self.slices)]
+        for j in range(self.n_shared):
+            zc = z.copy()
+            zc[j] += h[j]
+            spc = self.params_for(zc)
+            rows += [(int(i), spc, z[s]) for i, s in zip(self.train, self.slices)]
+        for ti, (i, s) in enumerate(zip(self.train, self.slices)):
+            for j in range(s.start, s.stop):
+                off = z[s].copy()
+                off[j - s.start] += h[j]
+                rows.append((int(i), sp, off))
+        return rows
+
+    def residuals_and_jacobian(self, data: TrialData, preds: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        nt, k = len(self.train), self.n_shared
+        h = self._h
+        per_trial = [_trial_residuals(data, int(i), preds[a]) for a, i in enumerate(self.train)]
+        sizes = [v.size for v in per_trial]
+        offs = np.concatenate([[0], np.cumsum(sizes)])
+        r_data = np.concatenate(per_trial)
+        J = np.zeros((r_data.size, self.n_total))
+        for j in range(k):
+            col = np.concatenate([_trial_residuals(data, int(i), preds[(j + 1) * nt + a]) for a, i in enumerate(self.train)])
+            J[:, j] = (col - r_data) / h[j]
+        row = (k + 1) * nt
+        for a, s in enumerate(self.slices):
+            for j in range(s.start, s.stop):
+                v = _trial_residuals(data, int(self.train[a]), preds[row])
+                J[offs[a] : offs[a + 1], j] = (v - per_trial[a]) / h[j]
+                row += 1
+        n_nuis = self.n_total - k
+        if n_nuis:
+            c = self.sigma / self.timing_prior_s  # prior residual sigma * offset / prior width, in rad
+            r = np.concatenate([r_data, c * z[k:]])
+            Jp = np.zeros((n_nuis, self.n_total))
+            Jp[:, k:] = c * np.eye(n_nuis)
+            J = np.vstack([J, Jp])
+            return r, J
+        return r_data, J
+
+
+def _trial_residuals(data: TrialData, trial: int, pred: np.ndarray) -> np.ndarray:
+    v = data.residuals(trial, pred)[data.masks[trial]]
+    return np.where(np.isfinite(v), v, np.pi)  # a diverged model is as wrong as an angle can be
 
 
 def _stacked_residuals(data: TrialData, trials: np.ndarray, preds: Sequence[np.ndarray]) -> np.ndarray:
@@ -197,34 +278,26 @@ def fit_batched(
     on_iteration: Callable[[int, int], None] | None = None,
 ) -> None:
     """Fit every problem (in place) from its start; one target-model call per LM iteration for all."""
-    pending: dict[int, np.ndarray] = {k: np.asarray(s, float) for k, s in enumerate(starts)}
+    pending: dict[int, np.ndarray] = {k: problems[k].start(s) for k, s in enumerate(starts)}
     it = 0
     while pending:
         it += 1
         rows, plan = [], []
-        for k, x in pending.items():
-            p = problems[k]
-            h = p.fd_steps(x)
-            cols = [x] + [x + np.eye(len(x))[j] * h[j] for j in range(len(x))]
-            start = len(rows)
-            for xc in cols:
-                sp = p.params_for(xc)
-                rows.extend((int(i), sp) for i in p.train)
-            plan.append((k, x, h, start))
+        for k, z in pending.items():
+            rk = problems[k].rows_for(z)
+            plan.append((k, z, len(rows), len(rk)))
+            rows.extend(rk)
         preds = sim.run(rows)
         nxt: dict[int, np.ndarray] = {}
-        for k, x, h, start in plan:
+        for k, z, start, n in plan:
             p = problems[k]
-            nt = len(p.train)
-            cols = [_stacked_residuals(data, p.train, preds[start + c * nt : start + (c + 1) * nt]) for c in range(len(x) + 1)]
-            r = cols[0]
-            J = np.stack([(cols[j + 1] - r) / h[j] for j in range(len(x))], axis=1)
+            r, J = p.residuals_and_jacobian(data, preds[start : start + n], z)
             cost = float(soft_l1(r, p.f_scale).sum())
             p.n_eval += 1
             if cost < p.cost:
                 improved = p.cost - cost
                 first = not np.isfinite(p.cost)
-                p.x, p.cost, p.r, p.J = x, cost, r, J
+                p.x, p.cost, p.r, p.J = z, cost, r, J
                 p.lam = max(p.lam / 3.0, 1e-7)
                 if not first and improved <= rtol * cost:
                     p.done = True
@@ -235,11 +308,11 @@ def fit_batched(
             if p.n_eval >= max_evals:
                 p.done = True
             if not p.done:
-                xn = _lm_step(p)
-                if np.all(np.abs(xn - p.x) <= 1e-6 * (p.hi - p.lo)):
+                zn = _lm_step(p)
+                if np.all(np.abs(zn - p.x) <= 1e-6 * (p.hi - p.lo)):
                     p.done = True
                 else:
-                    nxt[k] = xn
+                    nxt[k] = zn
         pending = nxt
         if on_iteration:
             on_iteration(it, len(pending))

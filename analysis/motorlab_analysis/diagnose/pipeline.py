@@ -12,9 +12,13 @@ Steps (docs/diagnose.md explains the choices):
    Levenberg-Marquardt from each problem's best grid point (fitting.py).
 4. Held-out RMS of each extension = RMS on the trials its fold did not see;
    the baseline has no parameters, so its RMS on all trials is held-out.
-5. Selection: the best held-out RMS wins if it beats the baseline by more
-   than ``REL_MARGIN``; otherwise ``none``. Among candidates within
-   ``TIE_MARGIN`` of the best, the one with fewer parameters is preferred.
+5. Selection: an extension earns its parameters when it beats the
+   baseline's held-out RMS by more than ``REL_MARGIN`` both pooled over all
+   trials AND on the median trial (per-trial RMS ratio). The second test
+   stops one chaotic trial, whose late divergence a small parameter change
+   happens to reduce, from carrying a whole dataset. Among the extensions
+   that earn it the best pooled held-out RMS wins, an extension with fewer
+   parameters within ``TIE_MARGIN`` of it being preferred; else ``none``.
 6. The chosen extension is refitted on all trials with
    ``scipy.optimize.least_squares`` (soft-L1 loss) at the accurate step.
 """
@@ -39,6 +43,7 @@ REL_MARGIN = 0.03  # an extension must cut the held-out RMS by 3 % of the baseli
 TIE_MARGIN = 0.01  # candidates within 1 % of the best count as tied; fewer parameters wins
 F_SCALE_SIGMAS = 3.0  # soft-L1 is quadratic out to ~3 noise sigmas, linear beyond
 SEARCH_DT = 1.0 / 120.0  # rk4 step while searching (~1e-5 rad from the accurate one, << noise)
+TIMING_PRIOR_S = 0.003  # s, prior width of heard-event time errors ("a few ms" of jitter)
 MAX_LOTO_TRIALS = 10  # more trials than this: 5-fold cross-validation instead of leave-one-out
 
 
@@ -50,6 +55,7 @@ class Candidate:
     heldout_rms: float  # pooled over angles
     heldout_rms_by_output: dict[str, float]
     heldout_predictions: list[np.ndarray]  # per trial (G, K) on the shared grid, from the fold that held it out
+    heldout_rms_by_trial: list[float] = field(default_factory=list)
     fold_parameters: list[dict[str, float]] = field(default_factory=list)
 
 
@@ -68,6 +74,7 @@ class Diagnosis:
     seconds: float
     n_simulated_rows: int
     final_fit_message: str
+    baseline_as_heard: tuple[float, dict[str, float]]  # baseline RMS with the heard event times uncalibrated
 
 
 def _rms(residuals: Sequence[np.ndarray]) -> tuple[float, list[float]]:
@@ -85,6 +92,47 @@ def make_folds(n_trials: int) -> tuple[list[np.ndarray], str]:
     return [np.asarray(f) for f in np.array_split(np.arange(n_trials), 5)], "5-fold"
 
 
+class _Fixed:
+    """An extension with its parameter values fixed: only event times remain free."""
+
+    parameters = ()
+
+    def __init__(self, extension: Any, values: dict[str, float]):
+        self.extension, self.values, self.name = extension, dict(values), getattr(extension, "name", "?")
+
+    def apply(self, base, _values):
+        return self.extension.apply(base, self.values)
+
+
+class _Identity:
+    name = "none"
+    parameters = ()
+
+    @staticmethod
+    def apply(base, _values):
+        return base
+
+
+_IDENTITY = _Identity()
+
+
+def calibrated_predictions(sim, data, base, items, f_scale, sigma, timing_prior_s, on_iteration=None) -> list[np.ndarray]:
+    """Predictions for (trial, extension, values) items, each with that trial's heard event
+    times calibrated within the timing prior (shared parameters fixed); as heard when the prior is 0."""
+    if timing_prior_s <= 0:
+        return list(sim.run([(i, ext.apply(base, v)) for i, ext, v in items]))
+    probs = [fitting.Problem(_Fixed(ext, v), np.array([i]), base, f_scale, data, timing_prior_s, sigma) for i, ext, v in items]
+    fitting.fit_batched(sim, data, probs, [np.zeros(0)] * len(probs), max_evals=8, on_iteration=on_iteration)
+    return list(sim.run([(int(p.train[0]), p.params_for(p.x), p.x) for p in probs]))
+
+
+def earns_parameters(c: Candidate, baseline: Candidate) -> bool:
+    """Held-out improvement beyond the margin, pooled and on the median trial."""
+    pooled = c.heldout_rms < (1 - REL_MARGIN) * baseline.heldout_rms
+    ratios = np.array(c.heldout_rms_by_trial) / np.maximum(np.array(baseline.heldout_rms_by_trial), 1e-300)
+    return bool(pooled and np.median(ratios) < 1 - REL_MARGIN)
+
+
 def _round(x: float, sig: int = 4) -> float:
     return float(f"{x:.{sig}g}") if math.isfinite(x) else x
 
@@ -95,6 +143,7 @@ def diagnose(
     method: str = "rk4",
     search_dt: float = SEARCH_DT,
     final_dt: float | None = None,
+    timing_prior_s: float = TIMING_PRIOR_S,
     on_progress: Callable[[str, float, float], None] | None = None,
 ) -> Diagnosis:
     """Diagnose a measured dataset (folder or already read). ``final_dt=None``: the integrator's default step."""
@@ -127,7 +176,8 @@ def diagnose(
     # Baseline (no parameters: its RMS on every trial is already held-out).
     base_pred = sim.run([(i, base) for i in range(data.n_trials)])
     base_res = [data.residuals(i, base_pred[i]) for i in range(data.n_trials)]
-    b_all, b_per = _rms(base_res)
+    b_raw_all, b_raw_per = _rms(base_res)
+    b_all, b_per = b_raw_all, b_raw_per
     none_ext = next((e for e in extensions if not e.parameters), None)
     fitted = [e for e in extensions if e.parameters]
     baseline = Candidate(none_ext.name if none_ext else "none", 0, {}, b_all, dict(zip(outputs, b_per)), list(base_pred))
@@ -142,7 +192,7 @@ def diagnose(
         pts, costs = grid[ext.name]
         for f_idx, held in enumerate([None] + folds):
             train = all_trials if held is None else np.setdiff1d(all_trials, held)
-            problems.append(fitting.Problem(ext, train, base, f_scale, tag=(ext.name, f_idx)))
+            problems.append(fitting.Problem(ext, train, base, f_scale, data, timing_prior_s, sigma, tag=(ext.name, f_idx)))
             starts.append(pts[int(np.argmin(costs[:, train].sum(axis=1)))])
 
     def lm_tick(it: int, n_pending: int) -> None:
@@ -151,19 +201,21 @@ def diagnose(
     fitting.fit_batched(sim, data, problems, starts, on_iteration=lm_tick)
     tick("held-out predictions", 17)
 
-    # Held-out predictions: each fold's fit predicts the trials it did not see.
-    rows, where = [], []
+    # Held-out predictions: each fold's fit predicts the trials it did not see,
+    # after calibrating only those trials' heard event times (shared parameters fixed).
+    items = [(i, none_ext or _IDENTITY, {}) for i in range(data.n_trials)]
     for p in problems:
         ext_name, f_idx = p.tag
-        if f_idx == 0:
-            continue
-        for i in folds[f_idx - 1]:
-            where.append((ext_name, int(i)))
-            rows.append((int(i), p.params_for(p.x)))
-    preds = sim.run(rows)
+        if f_idx:
+            items += [(int(i), p.extension, p.shared(p.x)) for i in folds[f_idx - 1]]
+    preds = calibrated_predictions(sim, data, base, items, f_scale, sigma, timing_prior_s)
     held_pred: dict[str, list] = {e.name: [None] * data.n_trials for e in fitted}
-    for (name, i), pr in zip(where, preds):
-        held_pred[name][i] = pr
+    base_pred = preds[: data.n_trials]
+    for (i, ext, _), pr in zip(items[data.n_trials :], preds[data.n_trials :]):
+        held_pred[ext.name][i] = pr
+    b_all, b_per = _rms([data.residuals(i, base_pred[i]) for i in range(data.n_trials)])
+    baseline = Candidate(baseline.name, 0, {}, b_all, dict(zip(outputs, b_per)), list(base_pred))
+    baseline_as_heard = (b_raw_all, dict(zip(outputs, b_raw_per)))
 
     candidates = [baseline]
     for ext in fitted:
@@ -175,18 +227,21 @@ def diagnose(
             Candidate(
                 ext.name,
                 len(ext.parameters),
-                dict(zip(full.names, map(float, full.x))),
+                full.shared(full.x),
                 h_all,
                 dict(zip(outputs, h_per)),
                 held_pred[ext.name],
-                [dict(zip(p.names, map(float, p.x))) for p in mine[1:]],
+                [p.shared(p.x) for p in mine[1:]],
             )
         )
+    for c in candidates:
+        c.heldout_rms_by_trial = [_rms([data.residuals(i, c.heldout_predictions[i])])[0] for i in range(data.n_trials)]
     ranked = sorted(candidates, key=lambda c: c.heldout_rms)
-    best = ranked[0]
-    tied = [c for c in ranked if c.heldout_rms <= best.heldout_rms * (1 + TIE_MARGIN)]
-    best = min(tied, key=lambda c: (c.n_params, c.heldout_rms))
-    chosen = best if (best is not baseline and best.heldout_rms < (1 - REL_MARGIN) * baseline.heldout_rms) else baseline
+    earning = [c for c in ranked if c is not baseline and earns_parameters(c, baseline)]
+    chosen = baseline
+    if earning:
+        tied = [c for c in earning if c.heldout_rms <= earning[0].heldout_rms * (1 + TIE_MARGIN)]
+        chosen = min(tied, key=lambda c: (c.n_params, c.heldout_rms))
     others = [c for c in ranked if c is not chosen]
     runner_up = others[0] if others else None
 
@@ -194,7 +249,7 @@ def diagnose(
     if chosen is not baseline:
         ext = next(e for e in fitted if e.name == chosen.name)
         full = next(p for p in problems if p.tag == (ext.name, 0))
-        chosen.parameters, message = _final_fit(model, data, ext, base, full.x, f_scale, method, final_dt, lambda k: tick("final fit (accurate step)", 17 + min(k, 8)))
+        chosen.parameters, message = _final_fit(model, data, full, method, final_dt, lambda k: tick("final fit (accurate step)", 17 + min(k, 8)))
     tick("done", progress_total)
 
     ranked = sorted(candidates, key=lambda c: c.heldout_rms)
@@ -225,46 +280,58 @@ def diagnose(
         seconds=time.perf_counter() - t_start,
         n_simulated_rows=sim.n_rows,
         final_fit_message=message,
+        baseline_as_heard=baseline_as_heard,
     )
 
 
-def _final_fit(model, data, ext, base, x0, f_scale, method, dt, on_eval) -> tuple[dict[str, float], str]:
+def _final_fit(model, data, searched: fitting.Problem, method, dt, on_eval) -> tuple[dict[str, float], str]:
     """Refit on all trials with scipy least_squares (soft-L1) at the accurate step, from the search result."""
-    names = [p.name for p in ext.parameters]
-    lo = np.array([p.low for p in ext.parameters], float)
-    hi = np.array([p.high for p in ext.parameters], float)
-    prob = fitting.Problem(ext, np.arange(data.n_trials), base, f_scale)
+    prob = fitting.Problem(searched.extension, searched.train, searched.base, searched.f_scale, data, searched.timing_prior_s, searched.sigma)
     sim = fitting.Simulator(model, data, method, dt)
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
     n = [0]
 
-    def evaluate(x):
-        key = np.asarray(x, float).tobytes()
+    def evaluate(z):
+        key = np.asarray(z, float).tobytes()
         if key not in cache:
-            h = prob.fd_steps(x)
-            cols = [x] + [x + np.eye(len(x))[j] * h[j] for j in range(len(x))]
-            rows = [(int(i), prob.params_for(xc)) for xc in cols for i in prob.train]
-            preds = sim.run(rows)
-            nt = len(prob.train)
-            rs = [fitting._stacked_residuals(data, prob.train, preds[c * nt : (c + 1) * nt]) for c in range(len(cols))]
-            J = np.stack([(rs[j + 1] - rs[0]) / h[j] for j in range(len(x))], axis=1)
+            rows = prob.rows_for(z)
+            r, J = prob.residuals_and_jacobian(data, sim.run(rows), z)
             cache.clear()
-            cache[key] = (rs[0], J)
+            cache[key] = (r, J)
             n[0] += 1
             on_eval(n[0])
         return cache[key]
 
-    x0 = np.clip(np.asarray(x0, float), lo, hi)
+    z0 = np.clip(np.asarray(searched.x, float), prob.lo, prob.hi)
     sol = least_squares(
-        lambda x: evaluate(x)[0],
-        x0,
-        jac=lambda x: evaluate(x)[1],
-        bounds=(lo, hi),
+        lambda z: evaluate(z)[0],
+        z0,
+        jac=lambda z: evaluate(z)[1],
+        bounds=(prob.lo, prob.hi),
         loss="soft_l1",
-        f_scale=f_scale,
-        x_scale=hi - lo,
+        f_scale=prob.f_scale,
+        x_scale=prob.hi - prob.lo,
         max_nfev=8,
         xtol=1e-5,
         ftol=1e-6,
     )
-    return dict(zip(names, map(float, sol.x))), f"scipy least_squares: {sol.message} ({sol.nfev} evaluations)"
+    return prob.shared(sol.x), f"scipy least_squares: {sol.message} ({sol.nfev} evaluations)"
+
+
+def score(diagnosis: Diagnosis, extension_name: str, values: dict[str, float], dt: float | None = SEARCH_DT, method: str = "rk4", timing_prior_s: float = TIMING_PRIOR_S) -> tuple[float, dict[str, float]]:
+    """RMS of a given extension with given parameter values on every trial, scored exactly like the
+    candidates' held-out RMS (same usable samples, same event-time calibration).
+
+    No shared parameter is fitted, so every trial is held-out: this is how an
+    oracle (the true model with the true parameters) is scored.
+    """
+    ext = next(e for e in targets.load_extensions([extension_name]))
+    model = targets.measured_model(ext.target)
+    ds = diagnosis.dataset
+    base = model.base_params(ds.parameters, ds.shot_to_departure_s)
+    sim = fitting.Simulator(model, diagnosis.data, method, dt)
+    sigma = diagnosis.noise.sigma if diagnosis.noise.sigma > 0 else 1e-4
+    items = [(i, ext, values) for i in range(diagnosis.data.n_trials)]
+    pred = calibrated_predictions(sim, diagnosis.data, base, items, F_SCALE_SIGMAS * max(sigma, 1e-4), sigma, timing_prior_s)
+    allr, per = _rms([diagnosis.data.residuals(i, pred[i]) for i in range(diagnosis.data.n_trials)])
+    return allr, dict(zip(diagnosis.outputs, per))
