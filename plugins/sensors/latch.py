@@ -108,7 +108,8 @@ class HitLatch:
                 tr.last_x, tr.last_y, tr.last_index = x, y, frame.index
                 tr.n_frames += 1
                 tr.dark = 0
-                tr.obs.append((t_mid, x, y, best.position_sd_px))
+                if not best.is_streak:  # a recoil smear is not where the shooter aimed
+                    tr.obs.append((t_mid, x, y, best.position_sd_px))
             elif seen:
                 tr.dark += 1
         for s in unmatched:

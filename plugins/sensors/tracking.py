@@ -104,13 +104,14 @@ def smooth_trace(times_s, zs, meas_sd: float = 0.3, accel_psd: float = 5e5, v_sd
     return xs, sd
 
 
-def refine_pulse(track, accel_psd: float = 2e4, v_sd: float = 30.0):
+def refine_pulse(track, accel_psd: float = 50.0, v_sd: float = 3.0):
     """Refined onset of a pulse from its per-frame observations.
 
     ``track``: [(t_ns, x, y, sd_px), ...] oldest first (``Hit.track``).
     Returns (x, y, position sd px, t_ns) at the first frame. A pulse held
-    still averages down its frames' noise; the low velocity prior keeps a
-    recoil smear in the later frames from dragging the onset far.
+    still averages down its frames' noise: during a 30-100 ms pulse the aim
+    moves well under a pixel, hence the tight velocity prior (``v_sd`` px/s).
+    Recoil-smeared frames are not in ``Hit.track`` (the latch leaves them out).
     """
     t = np.array([o[0] for o in track], float) * 1e-9
     zs = np.array([[o[1], o[2]] for o in track], float)

@@ -1,0 +1,95 @@
+"""The hit latch: pulses, a held laser, repeated pulses, streaks, dropped frames, timing."""
+
+import os
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+
+import numpy as np
+import pytest
+
+from sensors.frames import Frame, exposure_midpoint_ns
+from sensors.pipeline import LaserPipeline
+from sensors.synthetic_views import SpotScene
+
+NOISE = 2.0
+
+
+def run(script, fps=30.0, n=None, latency_s=0.0, drop=(), seed=0, streaks=None):
+    """script: {frame: [(x, y, amp, sigma), ...]}; frames in ``drop`` never reach the pipeline."""
+    scene = SpotScene(noise_sd=NOISE, seed=seed, fps=fps)
+    pipe = LaserPipeline(latency_s=latency_s)
+    n = n or (max(list(script) + list(streaks or {}) + [0]) + 10)
+    hits, frames = [], {}
+    for i in range(n):
+        img = scene.frame(i, script.get(i, []), (streaks or {}).get(i, []))
+        if i in drop:
+            continue
+        f = Frame(img, i, i * 1000, int(round(1e9 * (i + 1) / fps)), exposure_s=0.5 / fps)
+        frames[i] = f
+        hits += pipe.process(f)
+    return hits + pipe.flush(), frames
+
+
+SPOT = (300.0, 200.0, 40.0, 1.3)
+
+
+@pytest.mark.parametrize("length", [1, 2, 3])
+def test_pulse_of_1_to_3_frames_is_one_hit(length):
+    start = 20
+    hits, frames = run({start + k: [SPOT] for k in range(length)})
+    assert len(hits) == 1
+    h = hits[0]
+    assert h.onset_index == start and h.n_frames == length and not h.held
+    assert np.hypot(h.x - SPOT[0], h.y - SPOT[1]) < 0.3
+
+
+def test_laser_held_on_is_one_hit():
+    hits, _ = run({i: [SPOT] for i in range(20, 140)})
+    assert len(hits) == 1 and hits[0].held and hits[0].onset_index == 20
+
+
+@pytest.mark.parametrize("fps", [30.0, 60.0, 120.0])
+def test_two_pulses_100ms_apart_are_two_hits(fps):
+    step = int(round(0.1 * fps))
+    a, b = 20, 20 + step
+    hits, _ = run({a: [SPOT], b: [SPOT]}, fps=fps)
+    assert [h.onset_index for h in hits] == [a, b]
+
+
+def test_dropped_frame_inside_a_held_laser_does_not_split_it():
+    hits, _ = run({i: [SPOT] for i in range(20, 60)}, drop={30, 31, 45})
+    assert len(hits) == 1
+
+
+def test_two_lasers_at_once_are_two_hits():
+    hits, _ = run({20: [SPOT, (500.0, 400.0, 40.0, 1.3)]})
+    assert sorted((round(h.x), round(h.y)) for h in hits) == [(300, 200), (500, 400)]
+
+
+def test_hit_time_is_first_frame_exposure_midpoint_minus_latency():
+    hits, frames = run({20: [SPOT], 21: [SPOT]}, latency_s=0.0425)
+    (h,) = hits
+    f = frames[20]
+    assert h.t_onset_ns == exposure_midpoint_ns(f) - 42_500_000
+    assert h.t_onset_ns == f.t_arrival_ns - int(round(f.exposure_s * 0.5e9)) - 42_500_000
+    assert h.t_device_ns == f.t_device_ns and h.latency_s == 0.0425
+
+
+@pytest.mark.parametrize("amplitude", [25.0, 300.0])  # dim, and saturated along its length
+@pytest.mark.parametrize("angle", [0.0, 0.7, 2.0, 3.9])
+def test_40px_recoil_streak_gives_one_hit_at_its_start(angle, amplitude):
+    start = np.array([250.0, 220.0])
+    end = start + 40.0 * np.array([np.cos(angle), np.sin(angle)])
+    hits, _ = run({}, streaks={20: [(tuple(start), tuple(end), amplitude, 1.3)]}, n=30)
+    assert len(hits) == 1
+    assert hits[0].is_streak
+    assert np.hypot(hits[0].x - start[0], hits[0].y - start[1]) <= 2.0
+
+
+def test_pulse_then_streak_in_next_frame_is_one_hit_at_the_pulse():
+    """The shot frame shows the dot; the next frame shows the recoil smear starting there."""
+    p0 = (250.0, 220.0)
+    hits, _ = run({20: [(p0[0], p0[1], 60.0, 1.3)]}, streaks={21: [(p0, (p0[0] + 35, p0[1] - 20), 50.0, 1.3)]})
+    assert len(hits) == 1 and hits[0].n_frames == 2
+    assert np.hypot(hits[0].x - p0[0], hits[0].y - p0[1]) < 0.5
