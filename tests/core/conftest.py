@@ -41,12 +41,18 @@ def example_plugin() -> str:
     return "swinging_plate"
 
 
-@pytest.fixture
-def data_dir() -> Path:
+@pytest.fixture(scope="session")
+def data_root() -> Path:
+    """tests/core/data: the runtime tests' protocols."""
     return DATA
 
 
-def platform_cmd() -> list[str]:
-    """The `platform` console script of this interpreter's environment."""
+def _platform_cmd() -> list[str]:
     exe = Path(sys.executable).with_name("platform")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "motorlab.cli"]
+
+
+@pytest.fixture(scope="session")
+def platform_cmd() -> list[str]:
+    """The `platform` console script of this interpreter's environment."""
+    return _platform_cmd()

@@ -1,0 +1,80 @@
+"""kill -9 of a running session at random moments, then recover and resume.
+
+Truth: the plan (protocol + participant -> trial order and seeds) computed
+independently, and the child's own progress lines (printed only after a
+trial's end was checkpointed to disk).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import re
+import signal
+import subprocess
+import time
+
+from mcap.reader import make_reader
+
+from motorlab.logging.reader import finished_trials, salvage, trial_events
+from motorlab.protocol import ledger_path, load_protocol, output_path, plan_session
+from motorlab.scheduler.resume import existing_parts
+
+PROGRESS = re.compile(r"\[P01\] trial \d+/\d+ (\S+):")
+
+
+def _run_and_kill(cmd, after_s):
+    """Start a run, SIGKILL it after ``after_s``; return the trial keys it reported finished."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(after_s)
+    os.kill(proc.pid, signal.SIGKILL)
+    _, err = proc.communicate(timeout=30)
+    return proc.returncode, PROGRESS.findall(err), err
+
+
+def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path, example_plugin, platform_cmd, data_root):
+    proto = data_root / "swinging_resume.yaml"
+    protocol = load_protocol(proto)
+    plan = plan_session(protocol, "P01", ledger_path(protocol, tmp_path))
+    base = output_path(protocol, "P01", 1, tmp_path)
+    cmd = platform_cmd + ["run", str(proto), "--out", str(tmp_path), "--participant", "P01"]
+    rng = random.Random(20240613)
+    reported: list[str] = []
+    kills = 0
+    for attempt in range(3):
+        rc, done, err = _run_and_kill(cmd + (["--resume"] if attempt else []), rng.uniform(2.0, 4.0))
+        assert rc == -signal.SIGKILL, err
+        reported += done
+        kills += 1
+        parts = existing_parts(base)
+        assert parts, "no log written before the kill"
+        # what the killed run reported finished is on disk (no finished trial lost)
+        on_disk = {ev["trial_key"] for _, p in parts for ev in finished_trials(salvage(p)).values()}
+        assert set(reported) <= on_disk, set(reported) - on_disk
+    n_before_final = len({ev["trial_index"] for _, p in existing_parts(base) for ev in finished_trials(salvage(p)).values()})
+    assert 0 < n_before_final < len(plan.trials), f"the kills should interrupt the session midway ({n_before_final} finished)"
+    final = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120)
+    assert final.returncode == 0, final.stderr
+    parts = existing_parts(base)
+    assert len(parts) >= 2
+    ends, prepares = [], []
+    for _, p in parts:
+        with open(p, "rb") as fh:  # every part, repaired or not, is a valid MCAP file now
+            assert make_reader(fh).get_summary() is not None
+        s = salvage(p)
+        assert s.complete
+        evs = trial_events(s)
+        ends += [(e["trial_index"], e["trial_key"], e["seed"]) for e in evs if e["event"] in ("end", "aborted")]
+        prepares += [(e["trial_index"], e["trial_key"], e["seed"]) for e in evs if e["event"] == "prepare"]
+    planned = [(t.index, t.key, t.seed) for t in plan.trials]
+    assert sorted(ends) == planned, "every planned trial finished exactly once"
+    # same order and seeds: in file order, the prepared trials follow the plan (a killed trial may be prepared twice)
+    dedup = []
+    for p in prepares:
+        if p in dedup:
+            assert dedup[-1] == p, "a trial was restarted out of order"
+        else:
+            dedup.append(p)
+    assert dedup == planned
+    # torn originals were kept beside their repaired files
+    assert sum(p.name.endswith(".torn") for p in base.parent.iterdir()) == kills
