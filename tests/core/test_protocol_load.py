@@ -259,3 +259,17 @@ def test_round_trip_of_resolved_protocol_is_valid_yaml_and_reloads():
     p = load_text(PILOT_TEXT)
     again = load_text(yaml.safe_dump(p.resolved(), sort_keys=False))
     assert again.resolved() == p.resolved()
+
+
+def test_trial_cap():
+    text = PILOT_TEXT.replace("  - name: main\n    repetitions: 2", "  - name: main\n    repetitions: 1000").replace(
+        "      - name: high-damping\n", "      - name: high-damping\n        weight: 50\n")
+    err = errors_of(text)
+    cap = [i for i in err.issues if i.path == "blocks"]
+    assert len(cap) == 1 and "52002 trials per session" in cap[0].message and "20000" in cap[0].valid
+
+
+def test_yaml_booleans_where_text_is_expected_get_a_quoting_hint():
+    err = errors_of(PILOT_TEXT.replace("  count: 2\n  prefix: P             # -> P01, P02\n", "  ids: [P01, no]\n"))
+    issue = err.issues[0]
+    assert issue.path == "participants.ids[1]" and "quotes" in issue.message and "False" in issue.message

@@ -27,17 +27,21 @@ def _minutes(seconds: float) -> str:
 def run(args) -> int:
     # Imported here so `platform --help` stays fast.
     from ..protocol import load_protocol, participants, plan_session
+    from ..protocol.counterbalance import counterbalanced_blocks, full_order, orders as design_orders
 
     protocol = load_protocol(args.protocol)
     people = participants(protocol)
-    # Plan every participant against a throw-away ledger: validating must not
-    # assign counterbalancing slots in the real one.
+    # Trial count and duration do not depend on the participant: plan the first one,
+    # against a throw-away ledger (validating must not take a slot in the real one).
     with tempfile.TemporaryDirectory() as tmp:
-        ledger = Path(tmp) / "ledger.json"
-        plans = [plan_session(protocol, pid, ledger) for pid in people]
-    trials = sorted({len(p.trials) for p in plans})
-    longest = max(p.estimated_duration_s() for p in plans)
-    orders = sorted({" > ".join(p.block_order) for p in plans})
+        plan = plan_session(protocol, people[0], Path(tmp) / "ledger.json")
+    method = protocol.counterbalance.method
+    if method == "random" and len(counterbalanced_blocks(protocol)) > 1:
+        orders = [f"seeded per participant over {', '.join(counterbalanced_blocks(protocol))}"]
+    elif method == "latin_square":
+        orders = [" > ".join(full_order(protocol, o)) for o in design_orders(protocol)]
+    else:
+        orders = [" > ".join(plan.block_order)]
     shown = ", ".join(people[:6]) + (f", ... ({len(people)} in all)" if len(people) > 6 else "")
     print(f"{args.protocol}: OK")
     print(f"  study         {protocol.study} (seed {protocol.seed})")
@@ -45,8 +49,8 @@ def run(args) -> int:
     print(f"  participants  {len(people)}: {shown}")
     print(f"  blocks        {len(protocol.blocks)}: "
           + ", ".join(f"{b.name}{' (practice)' if b.practice else ''}" for b in protocol.blocks))
-    print(f"  block orders  {len(orders)} ({protocol.counterbalance.method}): " + "; ".join(orders[:4])
+    print(f"  block orders  {len(orders) if method != 'random' else 'random'} ({method}): " + "; ".join(orders[:4])
           + (" ..." if len(orders) > 4 else ""))
-    print(f"  trials        {'/'.join(map(str, trials))} per session")
-    print(f"  duration      at most ~{_minutes(longest)} per session (every trial to its timeout)")
+    print(f"  trials        {len(plan.trials)} per session")
+    print(f"  duration      at most ~{_minutes(plan.estimated_duration_s())} per session (every trial to its timeout)")
     return 0

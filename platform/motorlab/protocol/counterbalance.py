@@ -62,7 +62,7 @@ def orders(protocol: Protocol) -> list[list[str]]:
     return [names]
 
 
-def _full_order(protocol: Protocol, arranged: list[str]) -> list[str]:
+def full_order(protocol: Protocol, arranged: list[str]) -> list[str]:
     """The file's block order with the counterbalanced blocks' positions refilled."""
     cbset = set(counterbalanced_blocks(protocol))
     it = iter(arranged)
@@ -103,7 +103,7 @@ def assign_order(protocol: Protocol, participant: str, participant_list: list[st
             raise BadInput(f"{ledger_path}: assignments.{participant}.order is {arranged!r}, which is not an "
                            f"order of the counterbalanced blocks {names}; the ledger was edited or belongs "
                            "to another protocol")
-        return _full_order(protocol, arranged), int(entry["slot"])
+        return full_order(protocol, arranged), int(entry["slot"])
 
 
 def _read(path: Path, protocol: Protocol, method: str, names: list[str]) -> dict[str, Any]:

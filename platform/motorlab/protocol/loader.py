@@ -23,6 +23,9 @@ from ..errors import BadInput
 from . import yamlsafe
 from .issues import Issue, ProtocolError, format_path, short_repr
 from .models import BREAK_FIELDS, OUTPUT_FIELDS, Protocol
+# A session of 20 000 trials already lasts days; more is a typo (or a file built to exhaust memory).
+MAX_TRIALS_PER_SESSION = 20_000
+
 from .plugins import Declared, Resolver, check_values, declaration, default_resolver
 
 
@@ -78,7 +81,7 @@ def load_protocol_bytes(data: bytes, label: str = "<protocol>", base_dir: Path |
     declared = checker.plugins(plain)
     if model is not None:
         checker.cross_fields(model)
-    checker.non_finite(root, ())
+    checker.non_finite(root, (), set(), {(i.line, i.column) for i in checker.issues})
     if checker.issues:
         raise ProtocolError(label, sorted(checker.issues, key=lambda i: (i.line, i.column)))
     model._source_path = source_path
@@ -122,6 +125,8 @@ class _Checker:
                     valid = "1-64 characters: letters, digits, '_', '.', '-' (starting with a letter or digit)"
                 elif kind not in ("value_error",) and not isinstance(err["input"], (dict, list)):
                     msg += f" (got {short_repr(err['input'])})"
+                    if kind == "string_type":  # YAML reads no/yes/on/off/~ and digits as non-text
+                        msg += "; put it in quotes if you mean the text"
                 elif kind in ("model_type", "dict_type", "list_type"):
                     msg += f" (got {_type_word(err['input'])})"
                 self.add(loc, msg, valid)
@@ -212,6 +217,10 @@ class _Checker:
             if cb.method == "fixed":
                 self.add(("counterbalance", "blocks"), "'blocks' has no effect with method 'fixed'",
                          "method latin_square or random, or remove 'blocks'")
+        n_trials = sum(b.repetitions * sum(c.weight for c in b.conditions) for b in p.blocks)
+        if n_trials > MAX_TRIALS_PER_SESSION:
+            self.add(("blocks",), f"{n_trials} trials per session (repetitions x weights, summed over blocks)",
+                     f"at most {MAX_TRIALS_PER_SESSION}")
         self._template(p.output, ("output",), OUTPUT_FIELDS, required=("participant",))
         if not p.output.endswith(".mcap"):
             self.add(("output",), f"output file must end in '.mcap': got {short_repr(p.output)}",
@@ -234,22 +243,21 @@ class _Checker:
                 self.add(loc, f"must contain {{{r}}}, or every participant writes to the same file", valid)
 
     # -- NaN / inf anywhere (plugin params may have no declaration to catch them) --
-    def non_finite(self, node: yamlsafe.Node, loc: tuple[Any, ...], seen: set[int] | None = None) -> None:
-        seen = seen if seen is not None else set()
+    def non_finite(self, node: yamlsafe.Node, loc: tuple[Any, ...], seen: set[int],
+                   reported: set[tuple[int, int]]) -> None:
         if id(node) in seen:  # aliased nodes: check once
             return
         seen.add(id(node))
-        reported = {(i.line, i.column) for i in self.issues}
         if node.kind == "scalar":
             if isinstance(node.value, float) and not math.isfinite(node.value) and (node.line, node.column) not in reported:
                 self.issues.append(Issue(self.label, node.line, node.column, format_path(loc),
                                          f"{node.raw} is not a finite number", "a finite number"))
         elif node.kind == "seq":
             for i, child in enumerate(node.items):
-                self.non_finite(child, loc + (i,), seen)
+                self.non_finite(child, loc + (i,), seen, reported)
         else:
             for k, (_, child) in node.entries.items():
-                self.non_finite(child, loc + (k,), seen)
+                self.non_finite(child, loc + (k,), seen, reported)
 
 
 def _type_word(value: Any) -> str:
