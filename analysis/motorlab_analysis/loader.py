@@ -187,14 +187,15 @@ def _session_row(sid: str, participant, log: LogRecords, meta: dict) -> dict[str
 
 
 def _protocol_name(protocol: dict) -> str | None:
-    """The protocol's name from the resolved-protocol metadata, whatever key holds the JSON."""
-    for key in ("name", "protocol"):
-        if isinstance(protocol.get(key), str):
-            return protocol[key]
-    for value in protocol.values():
-        if isinstance(value, dict) and isinstance(value.get("name"), str):
-            return value["name"]
-    return None
+    """The protocol's name (its ``name`` or ``study``) from the resolved-protocol metadata,
+    whichever key holds the JSON; else the protocol file's name."""
+    candidates = [protocol] + [v for v in protocol.values() if isinstance(v, dict)]
+    for key in ("name", "study"):
+        for c in candidates:
+            if isinstance(c.get(key), str):
+                return c[key]
+    path = protocol.get("path")
+    return Path(path).stem if isinstance(path, str) and path else None
 
 
 # ---------------------------------------------------------------------------

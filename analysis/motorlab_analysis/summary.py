@@ -127,7 +127,7 @@ def _labels(events: pd.DataFrame) -> dict:
 
 
 def _params(events: pd.DataFrame) -> dict:
-    """The prepare event's parameters as ``param_<name>`` (target parameters unprefixed)."""
+    """The prepare event's scalar parameters as ``param_<name>`` (target parameters unprefixed)."""
     prepare = events[events["event"] == "prepare"]
     if prepare.empty:
         return {}
@@ -136,7 +136,9 @@ def _params(events: pd.DataFrame) -> dict:
     for col in prepare.columns:
         if not col.startswith("params_"):
             continue
-        if not isinstance(row[col], (list, dict)) and pd.isna(row[col]):
+        if isinstance(row[col], (list, dict)):
+            continue  # nested settings (e.g. the sensors') stay in the /trial table: one scalar per cell here
+        if pd.isna(row[col]):
             continue
         name = col[len("params_"):]
         name = name[len("target_params_"):] if name.startswith("target_params_") else name

@@ -29,14 +29,6 @@ def _run(name: str, env_var: str, value: str, cwd: Path) -> str:
     return done.stdout
 
 
-def test_first_look_runs_to_the_end(scripted, tmp_path):
-    path, truth = scripted
-    out = _run("first_look.py", "MOTORLAB_LOG", str(path), tmp_path)
-    assert out.rstrip().endswith("first look done")
-    n_shots = sum(len(t.shots) for t in truth.trials)
-    assert f"trials: {len(truth.trials)}," in out and f"shots: {n_shots}," in out
-
-
 def test_compare_conditions_runs_to_the_end(two_sessions, tmp_path):
     folder, sessions = two_sessions
     out = _run("compare_conditions.py", "MOTORLAB_LOGS", str(folder), tmp_path)
@@ -45,13 +37,21 @@ def test_compare_conditions_runs_to_the_end(two_sessions, tmp_path):
     assert "t = " in out  # two participants, two conditions: the paired test ran
 
 
-def test_notebooks_default_to_the_newest_log_under_runs(scripted, tmp_path):
-    path, _ = scripted
+def test_first_look_runs_to_the_end_on_the_newest_log_under_runs(scripted, tmp_path):
+    """No MOTORLAB_LOG: the notebook takes the newest log under ./runs (the pilot run's output folder)."""
+    path, truth = scripted
     runs = tmp_path / "runs" / "pilot"
     runs.mkdir(parents=True)
+    older = runs / "old.mcap"
+    older.write_bytes(b"\x89MCAP0\r\n")  # an older, broken log must not be picked
+    os.utime(older, (1, 1))
     (runs / "P01.mcap").write_bytes(path.read_bytes())
     env = {k: v for k, v in os.environ.items() if k not in ("MOTORLAB_LOG", "MOTORLAB_LOGS")}
     done = subprocess.run([sys.executable, str(NOTEBOOKS / "first_look.py")], env={**env, "MPLBACKEND": "Agg"},
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert f"log: {runs / 'P01.mcap'}" in done.stdout
+    out = done.stdout
+    assert f"log: {runs / 'P01.mcap'}" in out
+    assert out.rstrip().endswith("first look done")
+    n_shots = sum(len(t.shots) for t in truth.trials)
+    assert f"trials: {len(truth.trials)}," in out and f"shots: {n_shots}," in out

@@ -1,0 +1,106 @@
+"""On a real run of the platform: a pilot-like protocol, shortened, run headless by `platform run`.
+
+The truth here is independent of the analysis code: mcap's own seeking
+reader for the logged values, and the scheduler's per-trial outcome (which it
+computes live from the same hits) for the summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from motorlab_analysis import load_session
+from motorlab_analysis.report import write_report
+from motorlab_analysis.summary import trial_summary
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def pilot_log(tmp_path_factory):
+    """One participant, two short main-block trials in two conditions, everything else as in pilot.yaml."""
+    folder = tmp_path_factory.mktemp("pilot")
+    protocol = yaml.safe_load((REPO / "protocols" / "pilot.yaml").read_text())
+    protocol["participants"] = {"count": 1, "prefix": "P"}
+    protocol["trial"].update({"iti_s": 0.2, "timeout_s": 6.0})
+    for screen in protocol.get("screens", {}).values():
+        screen["duration_s"] = 0.1
+    main = next(b for b in protocol["blocks"] if b["name"] == "main")
+    main["repetitions"] = 1
+    main["conditions"] = [c for c in main["conditions"] if c["name"] in ("short-delay", "high-damping")]
+    protocol["blocks"] = [main]
+    path = folder / "pilot_short.yaml"
+    path.write_text(yaml.safe_dump(protocol))
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy", "PYGAME_HIDE_SUPPORT_PROMPT": "1"}
+    done = subprocess.run([sys.executable, "-m", "motorlab.cli", "run", str(path), "--out", str(folder), "--headless",
+                           "--no-realtime"], env=env, capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr[-3000:]
+    (log,) = sorted(folder.rglob("*.mcap"))
+    return log
+
+
+def _reference_messages(path: Path) -> dict[str, list[tuple[int, dict]]]:
+    """Every message as mcap's seeking reader decodes it (the file is complete, so it can)."""
+    out: dict[str, list] = {}
+    with open(path, "rb") as fh:
+        for _, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
+    return out
+
+
+def test_loader_reads_what_the_platform_logged(pilot_log):
+    data = load_session(pilot_log)
+    ref = _reference_messages(pilot_log)
+    assert not data.sessions.iloc[0]["torn"]
+    for topic, messages in ref.items():
+        if topic == "/target/shapes":
+            assert len(data[topic]) == sum(len(m["shapes"]) for _, m in messages)
+        else:
+            assert len(data[topic]) == len(messages), topic
+    hits = data.hits.sort_values(["log_time_ns", "t_ns"], kind="stable")
+    want = sorted(ref["/hits"], key=lambda tm: (tm[0], tm[1]["t_ns"]))
+    assert list(hits["t_ns"]) == [m["t_ns"] for _, m in want]
+    assert [v if isinstance(v, str) else None for v in hits["target_id"]] == [m["target_id"] for _, m in want]
+    np.testing.assert_array_equal(hits["x"], [m["x"] for _, m in want])
+    state = data.state
+    np.testing.assert_array_equal(state["theta1"], [m["state"]["theta1"] for _, m in sorted(ref["/target/state"], key=lambda tm: tm[0])])
+    assert data.sessions.iloc[0]["participant"] == "P01"
+    assert data.sessions.iloc[0]["protocol"] == "pilot"
+
+
+def test_summary_agrees_with_the_schedulers_own_outcome(pilot_log):
+    summary = trial_summary(load_session(pilot_log))
+    assert len(summary) == 2 and set(summary["condition"]) == {"short-delay", "high-damping"}
+    for row in summary.itertuples(index=False):
+        assert row.status == "completed"
+        assert row.n_hits == row.outcome_hits
+        assert row.n_misses == row.outcome_misses
+        # The scheduler's first hit is on a plate; ours is the first shot, which may be a miss.
+        first_plate = next(getattr(row, f"shot{k}_t") for k in range(1, row.n_shots + 1)
+                           if getattr(row, f"shot{k}_target") != "miss")
+        assert first_plate == pytest.approx(row.outcome_first_hit_s, abs=1e-9)
+        order = [f"plate{p}" for p in row.plate_order.split("-")]
+        assert order == list(row.outcome_elements_down)
+        # Same trial end seen twice: the scheduler's duration at its last frame, ours from the end event's
+        # t_ns; they differ by the time between the two (a few ms, more on a loaded machine).
+        assert row.duration_s == pytest.approx(row.outcome_duration_s, abs=0.05)
+        assert row.activator_delay_s == pytest.approx(row.param_activator_delay_s, abs=0.03)  # one frame at 60 Hz
+
+
+def test_report_and_first_look_on_the_pilot_log(pilot_log, tmp_path):
+    written = write_report([pilot_log], tmp_path / "report")
+    assert {p.name for p in written} >= {"trials.csv", "aggregates.csv", "hit_offsets.png", "splits_by_condition.png"}
+    env = {**os.environ, "MOTORLAB_LOG": str(pilot_log), "MPLBACKEND": "Agg"}
+    done = subprocess.run([sys.executable, str(REPO / "analysis" / "first_look.py")], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "first look done" in done.stdout and "dropped:" in done.stdout
