@@ -1,0 +1,79 @@
+"""`platform detect` on synthetic videos written with cv2.VideoWriter (lossless FFV1)."""
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from motorlab.cli import main
+from sensors.synthetic_views import SpotScene
+
+FPS = 30.0
+# frame -> spots (x, y, amplitude, sigma); pulse lengths 1, 3 and 2 frames, two 100 ms apart
+PULSES = {
+    20: [(120.5, 90.25, 40.0, 1.3)],
+    35: [(400.0, 300.0, 60.0, 1.3)], 36: [(400.0, 300.0, 60.0, 1.3)], 37: [(400.0, 300.0, 60.0, 1.3)],
+    50: [(250.0, 380.0, 20.0, 1.3)], 51: [(250.0, 380.0, 20.0, 1.3)],
+    54: [(250.0, 380.0, 20.0, 1.3)],  # 4 frames = 133 ms after the previous onset, same place
+}
+TRUTH = [(20, 120.5, 90.25), (35, 400.0, 300.0), (50, 250.0, 380.0), (54, 250.0, 380.0)]
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory):
+    path = tmp_path_factory.mktemp("vid") / "laser.avi"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), FPS, (640, 480), False)
+    assert w.isOpened()
+    scene = SpotScene(noise_sd=2.0, seed=21, flicker_amplitude=0.03)
+    for i in range(70):
+        w.write(scene.frame(i, PULSES.get(i, [])))
+    w.release()
+    return path
+
+
+def read_rows(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_detect_finds_each_pulse_once_at_its_onset(video, tmp_path):
+    out = tmp_path / "hits.csv"
+    assert main(["detect", str(video), "-o", str(out)]) == 0
+    rows = read_rows(out)
+    assert len(rows) == len(TRUTH)
+    for r, (frame, x, y) in zip(rows, TRUTH):
+        assert int(r["frame"]) == frame
+        assert float(r["t"]) == pytest.approx(frame / FPS, abs=1e-6)
+        assert np.hypot(float(r["x"]) - x, float(r["y"]) - y) < 0.5
+    assert [int(r["n_frames"]) for r in rows] == [1, 3, 2, 1]
+
+
+def test_detect_with_homography_reports_projector_px(video, tmp_path):
+    H = np.array([[2.0, 0.1, 5.0], [0.05, 1.9, -3.0], [1e-5, 2e-5, 1.0]])
+    hpath = tmp_path / "H.json"
+    hpath.write_text(json.dumps(H.tolist()))
+    out = tmp_path / "hits.csv"
+    assert main(["detect", str(video), "--homography", str(hpath), "-o", str(out)]) == 0
+    rows = read_rows(out)
+    assert len(rows) == len(TRUTH)
+    for r, (_, x, y) in zip(rows, TRUTH):
+        p = H @ [x, y, 1.0]
+        assert np.hypot(float(r["x"]) - p[0] / p[2], float(r["y"]) - p[1] / p[2]) < 1.0
+        assert np.hypot(float(r["x_cam"]) - x, float(r["y_cam"]) - y) < 0.5
+
+
+def test_detect_bad_inputs_exit_2(video, tmp_path, capsys):
+    out = tmp_path / "hits.csv"
+    assert main(["detect", str(tmp_path / "none.avi"), "-o", str(out)]) == 2
+    junk = tmp_path / "junk.avi"
+    junk.write_bytes(b"this is not a video" * 100)
+    assert main(["detect", str(junk), "-o", str(out)]) == 2
+    for content in ("[[1,0,0],[0,1,0]]", "[[1,0,0],[0,1,0],[1,0,0]]", "[[1,0,0],[0,Infinity,0],[0,0,1]]"):
+        h = tmp_path / "h.json"
+        h.write_text(content)
+        assert main(["detect", str(video), "--homography", str(h), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "homography" in err
+    assert not out.exists()
