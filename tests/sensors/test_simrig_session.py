@@ -1,0 +1,142 @@
+"""The rig session end to end on a simulated clock, and the live sensor plugin."""
+
+import math
+import os
+import time
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+
+import numpy as np
+import pytest
+
+from motorlab.api import SensorContext, Shape
+from motorlab.clock import SessionClock
+from motorlab.errors import BadInput
+from sensors.simrig.offline import SwingingStar, run_trials
+from sensors.simrig.session import RigSession
+from sensors.simulated_rig import SimulatedRigSensor
+
+NS = 1_000_000_000
+
+
+def bouncing_plate(speed=2000.0, x0=100.0, x1=1180.0, y=360.0, radius=40.0):
+    """A plate sweeping left and right at constant speed (triangle wave), projector px."""
+    span = x1 - x0
+
+    def x_at(t):
+        u = (speed * max(t, 0.0)) % (2 * span)
+        return x0 + (u if u <= span else 2 * span - u)
+
+    def view(t):
+        return [Shape("plate1", x_at(t), y, radius)]
+
+    return view, x_at
+
+
+def test_fast_plate_is_scored_against_its_past_position():
+    """2000 px/s, ~100 ms round trip: hits tested where the plate was at the hit's
+    compensated time agree with the ground truth; tested where it is on arrival, they miss."""
+    view, x_at = bouncing_plate()
+    settings = {"noise_floor_px": 0.0, "noise_gain": 0.0, "drop_rate": 0.0, "camera_delay_s": 0.08,
+                "display_lag_s": 0.02, "plate4_first": False}
+    rig = RigSession(settings, view, seed=1, t_start_ns=0)
+    assert 0.095 < rig.latency_s < 0.115
+    t0_ns = int(0.5 * NS)
+    events = []
+    for k in range(int(24.0 * 60)):
+        now = int(k * NS / 60)
+        if now >= t0_ns and rig._t0_ns is None:
+            rig.begin_trial(0, t0_ns)
+        rig.on_main(now)
+        rig.on_camera(now)
+        events += rig.drain()
+    truths = [e for e in events if e.kind == "truth"]
+    hits = [e for e in events if e.kind == "hit"]
+    assert len(truths) >= 20
+    r = 40.0
+    agree_past = agree_now = n_truth_hits = 0
+    for tr in truths:
+        t_target = (tr.data["t_target_ns"] - t0_ns) / NS
+        truly_hit = abs(tr.data["x"] - x_at(t_target)) <= r and abs(tr.data["y"] - 360.0) <= r
+        n_truth_hits += truly_hit
+        seen = [h for h in hits if abs(h.t_ns - tr.t_ns) < 0.1 * NS]
+        if not seen:  # the lead went past a turnaround and off the screen: nothing to detect
+            assert not (0 <= tr.data["x"] <= 1280)
+            agree_past += not truly_hit
+            agree_now += not truly_hit
+            continue
+        h = seen[0]
+        past = math.hypot(h.data["x"] - x_at((h.t_ns - t0_ns) / NS), h.data["y"] - 360.0) <= r
+        now = math.hypot(h.data["x"] - x_at((h.t_arrival_ns - t0_ns) / NS), h.data["y"] - 360.0) <= r
+        agree_past += past == truly_hit
+        agree_now += now == truly_hit
+    n = len(truths)
+    assert n_truth_hits >= 0.6 * n  # the shooter leads a constant-speed plate well (not past turnarounds)
+    assert agree_past >= 0.95 * n
+    # ~200 px late: the present position scores the true hits as misses
+    assert agree_now <= n - 0.5 * n_truth_hits
+
+
+def test_offline_trials_complete_with_every_pulse_detected():
+    rig, records = run_trials({}, n_trials=2, seed=7)
+    assert all(r.finished for r in records)  # every plate went down on the simulated target
+    for r in records:
+        truths = [e for e in r.events if e.kind == "truth"]
+        hits = [e for e in r.events if e.kind == "hit"]
+        assert truths[0].data["intended"] == "activator"
+        plate_truths = [e for e in truths if e.data["intended"] != "activator"]
+        assert plate_truths[0].data["intended"] == "plate4"  # the 3-Gun rule is on by default
+        assert len(hits) == len(truths)
+        for tr, h in zip(sorted(truths, key=lambda e: e.t_ns), sorted(hits, key=lambda e: e.t_ns)):
+            assert math.hypot(tr.data["x"] - h.data["x"], tr.data["y"] - h.data["y"]) < 4.0
+            assert abs(h.t_ns - tr.data["t_target_ns"]) < NS / 30
+    st = rig.camera.stats
+    assert st.dropped / st.exposed == pytest.approx(0.01, abs=0.015)
+
+
+def test_plugin_runs_in_real_time_and_shoots_the_activator():
+    clock = SessionClock()
+    star = SwingingStar()
+    ctx = SensorContext(clock=clock, projector_size=(1280, 720), seed=3, target_view=lambda t=None: star.shapes(0.0))
+    sensor = SimulatedRigSensor()
+    sensor.configure({"reaction_median_s": 0.15, "camera_delay_s": 0.05}, ctx)
+    sensor.start()
+    events = []
+    try:
+        t_end = time.perf_counter() + 3.0
+        while time.perf_counter() < t_end and not any(e.kind == "hit" for e in events):
+            events += sensor.poll()
+            time.sleep(1 / 60)
+        health = sensor.health()
+    finally:
+        sensor.stop()
+    assert health.ok, health.reason
+    kinds = {e.kind for e in events}
+    assert {"status", "truth", "hit"} <= kinds
+    hit = next(e for e in events if e.kind == "hit")
+    truth = next(e for e in events if e.kind == "truth")
+    assert truth.data["intended"] == "activator"
+    assert math.hypot(hit.data["x"] - truth.data["x"], hit.data["y"] - truth.data["y"]) < 4.0
+    assert hit.t_ns < hit.t_arrival_ns <= clock.now_ns()
+    assert health.last_frame_ns is not None and 0 < clock.now_ns() - health.last_frame_ns < 0.5 * NS
+    ts = [e.t_arrival_ns for e in events if e.kind in ("hit", "frame", "status") and e.t_arrival_ns]
+    assert ts == sorted(ts)
+
+
+def test_plugin_rejects_bad_settings_naming_the_field():
+    ctx = SensorContext(clock=SessionClock())
+    with pytest.raises(BadInput, match="strategy"):
+        SimulatedRigSensor().configure({"strategy": "random"}, ctx)
+    with pytest.raises(BadInput, match="unknown setting.*fps"):
+        SimulatedRigSensor().configure({"fps": 30}, ctx)
+    with pytest.raises(BadInput, match="exposure_s"):
+        SimulatedRigSensor().configure({"camera_fps": 60.0, "exposure_s": 0.03}, ctx)
+
+
+def test_passes_the_core_sensor_conformance_check():
+    checks = pytest.importorskip("motorlab.checks")
+    check_sensor = getattr(checks, "check_sensor", None)
+    if check_sensor is None:
+        pytest.skip("motorlab.checks.check_sensor not available yet")
+    check_sensor(SimulatedRigSensor)
