@@ -28,13 +28,13 @@ MAD_TO_SIGMA = 1.4826
 
 @dataclass(frozen=True)
 class ShotSettings:
-    highpass_hz: float = 300.0
+    highpass_hz: float = 100.0  # above wind rumble and handling noise, below most of the blast
     envelope_ms: float = 1.0
-    k_noise: float = 12.0
+    k_noise: float = 8.0
     rel_peak: float = 0.25
     refractory_s: float = 0.1
     echo_window_s: float = 0.6
-    echo_ratio: float = 0.5
+    echo_ratio: float = 0.6
     onset_k_noise: float = 4.0
     max_onset_search_ms: float = 15.0
 

@@ -20,7 +20,7 @@ class SoundSettings:
     shot_peak: float = 0.8  # full scale = 1
     shot_peak_jitter: float = 0.15  # relative spread of loudness between shots
     echo_delays_s: tuple[float, ...] = (0.07, 0.16, 0.31)
-    echo_gains: tuple[float, ...] = (0.35, 0.22, 0.12)
+    echo_gains: tuple[float, ...] = (0.45, 0.3, 0.15)  # amplitude relative to the blast, before low-pass
     ring_delay_s: float = 0.1  # steel plate rings when the pellets arrive
     ring_gain: float = 0.12
     noise_rms: float = 0.01  # background hiss + wind
@@ -57,7 +57,7 @@ def synthesize(shot_times: np.ndarray, duration_s: float, settings: SoundSetting
         blast = _gunshot(sr, rng) * gain
         add(blast, t_shot)
         for delay, g in zip(settings.echo_delays_s, settings.echo_gains):
-            add(sosfilt(lowpass, blast) * g / 0.8, t_shot + delay)
+            add(sosfilt(lowpass, blast) * g, t_shot + delay)
         tr = np.arange(int(0.6 * sr)) / sr
         ring = np.sin(2 * np.pi * rng.uniform(700, 1100) * tr) * np.exp(-tr / 0.15) * settings.ring_gain
         add(ring, t_shot + settings.ring_delay_s)
