@@ -152,7 +152,9 @@ class NIRCameraSensor(Sensor):
         now = self._ctx.clock.now_ns()
         self._emit(SensorEvent("status", now, {"message": text, **data}, t_arrival_ns=now))
 
-    def _hit_event(self, h) -> SensorEvent:
+    def _hit_event(self, h, known_ns: int) -> SensorEvent:
+        """``t_arrival_ns`` is when the hit became known (the frame that completed
+        it), so events stay in arrival order; the onset frame's arrival is in data."""
         return SensorEvent(
             "hit",
             int(h.t_onset_ns),
@@ -161,9 +163,10 @@ class NIRCameraSensor(Sensor):
                 "uncertainty_px": h.uncertainty_px, "t_uncertainty_s": h.t_uncertainty_s, "n_frames": h.n_frames,
                 "frame": h.onset_index, "peak": h.peak, "sigma_score": h.sigma_score, "streak": h.is_streak,
                 "held": h.held, "latency_s": h.latency_s, "projector_px": self._mapping is not None,
+                "onset_arrival_ns": h.t_arrival_ns,
             },
             t_device_ns=h.t_device_ns,
-            t_arrival_ns=h.t_arrival_ns,
+            t_arrival_ns=max(int(known_ns), int(h.t_arrival_ns)),
         )
 
     def _run(self) -> None:
@@ -207,7 +210,7 @@ class NIRCameraSensor(Sensor):
                                                t_device_ns=frame.t_device_ns, t_arrival_ns=frame.t_arrival_ns))
                 for h in hits:
                     self._hits += 1
-                    self._emit(self._hit_event(h))
+                    self._emit(self._hit_event(h, frame.t_arrival_ns))
                 if self._frames % int(s["frame_stats_every"]) == 0:
                     p = sorted(proc_ns)
                     self._emit(SensorEvent("frame", frame.t_arrival_ns, {
@@ -217,7 +220,7 @@ class NIRCameraSensor(Sensor):
                     }, t_device_ns=frame.t_device_ns, t_arrival_ns=frame.t_arrival_ns))
             for h in pipe.flush():
                 self._hits += 1
-                self._emit(self._hit_event(h))
+                self._emit(self._hit_event(h, self._ctx.clock.now_ns()))
             if not self._stop.is_set():
                 self._ended = "source ended (end of video file or camera stopped)"
                 self._status(self._ended)
