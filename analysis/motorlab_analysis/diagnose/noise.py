@@ -27,19 +27,26 @@ class NoiseEstimate:
 
 
 def _local_residuals(t: np.ndarray, y: np.ndarray, usable: np.ndarray, half: int) -> np.ndarray:
-    """Residual of each sample from a cubic fitted to its neighbours (itself excluded), NaN if too few."""
+    """Residual of each sample from a cubic fitted to its usable neighbours (itself excluded); NaN if < 5."""
     n = t.size
-    out = np.full(n, np.nan)
-    for i in range(n):
-        lo, hi = max(0, i - half), min(n, i + half + 1)
-        idx = np.arange(lo, hi)
-        idx = idx[(idx != i) & usable[lo:hi]]
-        if idx.size < 5:
-            continue
-        tt = t[idx] - t[i]
-        A = np.vander(tt, 4)
-        coef, *_ = np.linalg.lstsq(A, y[idx], rcond=None)
-        out[i] = y[i] - coef[-1]
+    offsets = np.arange(-half, half + 1)
+    idx = np.arange(n)[:, None] + offsets[None, :]  # (n, W) window positions
+    inside = (idx >= 0) & (idx < n)
+    idx_c = np.clip(idx, 0, n - 1)
+    w = (inside & usable[idx_c] & (offsets[None, :] != 0)).astype(float)
+    tt = (t[idx_c] - t[:, None]) * np.where(inside, 1.0, 0.0)
+    scale = max(float(np.max(np.abs(tt))), 1e-12)
+    tt = tt / scale  # well-conditioned normal equations
+    V = np.stack([np.ones_like(tt), tt, tt**2, tt**3], axis=-1)  # (n, W, 4)
+    yy = np.where(w > 0, y[idx_c], 0.0)
+    A = np.einsum("nw,nwi,nwj->nij", w, V, V)
+    rhs = np.einsum("nw,nwi,nw->ni", w, V, yy)
+    ok = w.sum(axis=1) >= 5
+    A[~ok] = np.eye(4)
+    rhs[~ok] = 0.0
+    coef = np.linalg.solve(A + 1e-12 * np.eye(4), rhs[..., None])[..., 0]
+    out = y - coef[:, 0]  # the cubic's value at the sample's own time
+    out[~ok | ~np.isfinite(y)] = np.nan
     return out
 
 

@@ -1,0 +1,61 @@
+"""`platform diagnose DATASET_DIR [--json REPORT.json] [--plot FIG.png]` (shared/spec/cli.md)."""
+
+from __future__ import annotations
+
+import sys
+
+from motorlab.errors import BadInput
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "diagnose",
+        help="name the cause of model/data mismatch in a measured dataset, fit it, report the held-out gain",
+        description="Compare the baseline Death Star model with measured trials, choose among the installed "
+        "model extensions by held-out RMS, fit the chosen one and report the gain (shared/spec/measured-data.md).",
+    )
+    p.add_argument("dataset", metavar="DATASET_DIR", help="folder with dataset.yaml and the trial CSV files")
+    p.add_argument("--json", metavar="REPORT.json", help="write the JSON report here")
+    p.add_argument("--plot", metavar="FIG.png", help="write a figure of model vs data for a held-out trial")
+    p.add_argument("--extensions", metavar="NAMES", help="comma-separated model extensions to consider (default: all installed)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary (the JSON report is still written)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..diagnose import diagnose
+    from ..diagnose import figure, report
+
+    names = None
+    if args.extensions:
+        names = [n.strip() for n in args.extensions.split(",") if n.strip()]
+        if not names:
+            raise BadInput("--extensions: give at least one extension name, e.g. --extensions none,coulomb_friction")
+        if "none" not in names:
+            names.insert(0, "none")
+    err = Console(stderr=True)
+    if args.quiet:
+        result = diagnose(args.dataset, extension_names=names)
+    else:
+        with Progress(TextColumn("[bold]diagnose[/] {task.description}"), BarColumn(), TimeElapsedColumn(), console=err, transient=True) as prog:
+            task = prog.add_task("reading", total=1.0)
+
+            def on_progress(label: str, done: float, total: float) -> None:
+                prog.update(task, description=label, completed=done / total)
+
+            result = diagnose(args.dataset, extension_names=names, on_progress=on_progress)
+    if args.json:
+        report.write_json(result, args.json)
+    if args.plot:
+        figure.plot(result, args.plot)
+    if not args.quiet:
+        out = Console(file=sys.stdout, soft_wrap=False, width=120)
+        report.print_summary(result, out)
+        if args.json:
+            out.print(f"report: {args.json}")
+        if args.plot:
+            out.print(f"figure: {args.plot}")
+    return 0
