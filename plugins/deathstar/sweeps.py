@@ -28,7 +28,9 @@ from . import dynamics
 # from 0.55 s (and falls back again from 0.81 s): the knife edge.
 FIG11_PLATE3_SHOT_S = 0.30
 FIG11_THIRD_SHOT_RANGE = (0.40, 1.00)
-FIG11_KNIFE_EDGE_SHOTS = ((-0.1, 4), (0.30, 3), (0.55, 2))
+# Off every frame grid, 1.5 ms past the knife edge (at 0.5425 s for plate 3 at 0.3037 s):
+# the sequence of the README's accuracy table.
+FIG11_KNIFE_EDGE_SHOTS = ((-0.1, 4), (0.3037, 3), (0.544, 2))
 
 
 def com_angle_offset(departures: np.ndarray, t, m_plate: float = 1.0) -> np.ndarray:
