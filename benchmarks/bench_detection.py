@@ -1,0 +1,112 @@
+"""Laser detection speed, Kalman step cost, and the 10-minute false-hit rate.
+
+Usage: python benchmarks/bench_detection.py [--frames 600] [--false-minutes 10] [--fps 30]
+
+1. Per-frame ``SpotDetector.process`` time at 640x480 (median, p99) on
+   pre-rendered frames (flicker, a walking blob, 0-3 spots per frame),
+   against the baseline measured in the same run on the same frames: a plain
+   ``cv2.threshold`` + ``connectedComponentsWithStats`` (~1.3 ms here).
+   Goal (issue 4): p99 <= 2 ms, far inside the camera frame period.
+2. ``AimTracker.step`` (one filterpy predict + update) cost.
+3. False hits in ``--false-minutes`` of shot-free frames at ``--fps`` with
+   ambient drift, lamp flicker and a person-sized blob walking back and
+   forth (goal: <= 1 per 10 minutes). 0 skips it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import cv2
+import numpy as np
+
+from sensors.detection import SpotDetector
+from sensors.frames import Frame
+from sensors.pipeline import LaserPipeline
+from sensors.synthetic_views import SpotScene
+from sensors.tracking import AimTracker
+
+
+def percentiles(x):
+    x = np.asarray(x) * 1e3
+    return float(np.median(x)), float(np.percentile(x, 99))
+
+
+def bench_speed(n_frames: int, fps: float) -> None:
+    rng = np.random.default_rng(0)
+    scene = SpotScene(noise_sd=2.0, seed=1, flicker_amplitude=0.05, blob_speed_px_s=200.0, fps=fps)
+    frames = []
+    for i in range(n_frames):
+        k = rng.integers(0, 4) if i > 20 else 0
+        spots = [(rng.uniform(20, 620), rng.uniform(20, 460), rng.uniform(15, 300), 1.3) for _ in range(k)]
+        frames.append(Frame(scene.frame(i, spots), i, None, int(i * 1e9 / fps), 1 / fps))
+    det = SpotDetector()
+    for f in frames[:20]:
+        det.process(f)
+    t_det, t_base = [], []
+    for f in frames[20:]:
+        a = time.perf_counter()
+        det.process(f)
+        b = time.perf_counter()
+        _, binary = cv2.threshold(f.image, 200, 255, cv2.THRESH_BINARY)
+        cv2.connectedComponentsWithStats(binary, connectivity=8)
+        c = time.perf_counter()
+        t_det.append(b - a)
+        t_base.append(c - b)
+    dm, dp = percentiles(t_det)
+    bm, bp = percentiles(t_base)
+    print(f"detector  640x480: median {dm:.3f} ms, p99 {dp:.3f} ms   ({len(t_det)} frames)")
+    print(f"baseline threshold+CC: median {bm:.3f} ms, p99 {bp:.3f} ms")
+    print(f"ratio detector/baseline: median {dm / bm:.2f}, p99 {dp / bp:.2f}")
+    print(f"p99 as a fraction of the frame period at {fps:g} fps: {dp / (1e3 / fps):.3f}; goal p99 <= 2 ms: "
+          f"{'met' if dp <= 2.0 else 'NOT met'}")
+
+
+def bench_kalman(n: int = 20000) -> None:
+    tr = AimTracker()
+    rng = np.random.default_rng(0)
+    zs = rng.normal(0, 1, (n, 2)) + np.arange(n)[:, None]
+    tr.step(0.0, zs[0])
+    a = time.perf_counter()
+    for i in range(1, n):
+        tr.step(i / 120.0, zs[i])
+    per = (time.perf_counter() - a) / (n - 1)
+    a = time.perf_counter()
+    for i in range(n, 2 * n):
+        tr.step(i / 120.0, None)
+    pred = (time.perf_counter() - a) / n
+    print(f"Kalman AimTracker.step: predict+update {per * 1e6:.1f} us, predict only {pred * 1e6:.1f} us")
+
+
+def bench_false_hits(minutes: float, fps: float) -> None:
+    n = int(minutes * 60 * fps)
+    scene = SpotScene(noise_sd=2.0, seed=7, flicker_amplitude=0.05, flicker_hz=7.0, ambient_drift=0.3,
+                      drift_period_s=20.0, blob_speed_px_s=250.0, blob_delta=35.0, fps=fps)
+    pipe = LaserPipeline()
+    hits = []
+    a = time.perf_counter()
+    for i in range(n):
+        hits += pipe.process(Frame(scene.frame(i), i, None, int(i * 1e9 / fps), 1 / fps))
+    hits += pipe.flush()
+    rate = len(hits) / minutes * 10
+    print(f"false hits: {len(hits)} in {n} shot-free frames ({minutes:g} min at {fps:g} fps) = {rate:.2f} per 10 min "
+          f"(goal <= 1); suppressed frames {pipe.detector.frames_suppressed}; {time.perf_counter() - a:.0f} s")
+    for h in hits[:10]:
+        print(f"   frame {h.onset_index} at ({h.x:.1f}, {h.y:.1f}), {h.sigma_score:.1f} sigma")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--frames", type=int, default=600)
+    ap.add_argument("--fps", type=float, default=30.0)
+    ap.add_argument("--false-minutes", type=float, default=10.0)
+    args = ap.parse_args()
+    bench_speed(args.frames, args.fps)
+    bench_kalman()
+    if args.false_minutes > 0:
+        bench_false_hits(args.false_minutes, args.fps)
+
+
+if __name__ == "__main__":
+    main()
