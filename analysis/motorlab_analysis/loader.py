@@ -219,6 +219,8 @@ def _topic_frames(log: LogRecords) -> dict[str, pd.DataFrame]:
     frames = {}
     for topic, rs in rows.items():
         frame = pd.DataFrame.from_records(rs)
+        if topic == STATE:
+            frame = _expand_fixed_lists(frame)
         # Chunks of a torn log may interleave; tables are in session-clock order.
         frames[topic] = frame.sort_values("log_time_ns", kind="stable", ignore_index=True)
     return frames
@@ -245,16 +247,38 @@ def _flatten(data: dict, prefix: str = "") -> dict[str, Any]:
 
 def _state_row(data: dict) -> dict[str, Any]:
     data = _rename_t(data)
-    state = data.get("state", {})
     row = _flatten({k: v for k, v in data.items() if k != "state"})
+    state = data.get("state", {})
     if isinstance(state, dict):
         for key, value in _flatten(state).items():
-            if isinstance(value, list) and all(isinstance(v, (int, float)) for v in value):
-                for i, v in enumerate(value, start=1):  # plates are numbered from 1, as in the paper
-                    row[f"{key}_{i}"] = v
-            else:
-                row[key] = value
+            if key == "t":  # a target may repeat its trial time inside its state
+                row.setdefault("t_trial", value)
+                continue
+            row[f"state_{key}" if key in row or key in _RESERVED else key] = value
     return row
+
+
+_RESERVED = {"t", "log_time_ns", "session", "participant"}
+
+
+def _expand_fixed_lists(frame: pd.DataFrame) -> pd.DataFrame:
+    """A state variable that is always a list of the same length of numbers (masses of the five
+    plates) becomes numbered columns, from 1 like the plates; lists whose length varies
+    (plates_down) stay lists."""
+    for col in [c for c in frame.columns if frame[c].dtype == object]:
+        values = frame[col]
+        if not values.map(lambda v: isinstance(v, list)).all():
+            continue
+        lengths = {len(v) for v in values}
+        if len(lengths) != 1 or not all(x is None or (isinstance(x, (int, float)) and not isinstance(x, bool))
+                                        for v in values for x in v):
+            continue
+        (n,) = lengths
+        wide = pd.DataFrame(values.tolist(), index=frame.index, dtype=float,
+                            columns=[f"{col}_{i}" for i in range(1, n + 1)])
+        at = frame.columns.get_loc(col)
+        frame = pd.concat([frame.iloc[:, :at], wide, frame.iloc[:, at + 1:]], axis=1)
+    return frame
 
 
 def _shape_rows(base: dict, data: dict) -> list[dict[str, Any]]:

@@ -214,7 +214,8 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
         put("/trial", {**base, "event": "aborted", "t_ns": int(round(t_end * NS)), "reason": trial.aborted_reason}, t_end)
     else:
         outcome = {"end_reason": "all_down" if n_hits == 5 else "timeout", "duration_s": trial.duration_s,
-                   "hits": n_hits, "misses": len(trial.shots) - n_hits, "elements_down": n_hits,
+                   "hits": n_hits, "misses": len(trial.shots) - n_hits,
+                   "elements_down": [f"plate{p}" for _, p in hits], "all_down": n_hits == 5,
                    "first_hit_s": trial.shots[0].t_trial}
         put("/trial", {**base, "event": "end", "t_ns": int(round(t_end * NS)), "outcome": outcome}, t_end)
 

@@ -72,7 +72,12 @@ def test_loader_reads_what_the_platform_logged(pilot_log):
     assert [v if isinstance(v, str) else None for v in hits["target_id"]] == [m["target_id"] for _, m in want]
     np.testing.assert_array_equal(hits["x"], [m["x"] for _, m in want])
     state = data.state
-    np.testing.assert_array_equal(state["theta1"], [m["state"]["theta1"] for _, m in sorted(ref["/target/state"], key=lambda tm: tm[0])])
+    logged = sorted(ref["/target/state"], key=lambda tm: tm[0])
+    np.testing.assert_array_equal(state["theta1"], [m["state"]["theta1"] for _, m in logged])
+    np.testing.assert_array_equal(state["masses_4"], [m["state"]["masses"][3] for _, m in logged])
+    np.testing.assert_array_equal(state["t_trial"], [m["t"] for _, m in logged])
+    np.testing.assert_allclose(state["t"], [t / 1e9 for t, _ in logged], rtol=0, atol=1e-12)  # session clock
+    assert [list(v) for v in state["plates_down"]] == [m["state"]["plates_down"] for _, m in logged]  # variable length
     assert data.sessions.iloc[0]["participant"] == "P01"
     assert data.sessions.iloc[0]["protocol"] == "pilot"
 
