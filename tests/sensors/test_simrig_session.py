@@ -13,6 +13,7 @@ import pytest
 from motorlab.api import SensorContext, Shape
 from motorlab.clock import SessionClock
 from motorlab.errors import BadInput
+from sensors.simrig.accuracy import rig_accuracy
 from sensors.simrig.offline import SwingingStar, run_trials
 from sensors.simrig.session import RigSession
 from sensors.simulated_rig import SimulatedRigSensor
@@ -93,6 +94,20 @@ def test_offline_trials_complete_with_every_pulse_detected():
             assert abs(h.t_ns - tr.data["t_target_ns"]) < NS / 30
     st = rig.camera.stats
     assert st.dropped / st.exposed == pytest.approx(0.01, abs=0.015)
+    events = [e for r in records for e in r.events]
+    acc = rig_accuracy([e for e in events if e.kind == "truth"], [e for e in events if e.kind == "hit"])
+    assert acc.found == acc.pulses == acc.hits and acc.false_hits == 0
+    assert acc.position_error_px["mean"] < 1.5 and acc.time_error_s["max_abs"] < 1 / 30
+
+
+def test_accuracy_counts_a_displaced_hit_as_false_and_its_pulse_as_lost():
+    truths = [{"t_ns": k * NS, "data": {"t_target_ns": k * NS, "x": 100.0 * k, "y": 50.0}} for k in range(1, 5)]
+    hits = [{"t_ns": k * NS + 5_000_000, "data": {"x": 100.0 * k + 1.0, "y": 50.0}} for k in range(1, 5)]
+    hits[2]["data"]["x"] += 200.0
+    acc = rig_accuracy(truths, hits)
+    assert (acc.pulses, acc.hits, acc.found, acc.false_hits) == (4, 4, 3, 1)
+    assert acc.position_error_px["mean"] == pytest.approx(1.0)
+    assert acc.time_error_s["mean"] == pytest.approx(0.005)
 
 
 def test_plugin_runs_in_real_time_and_shoots_the_activator():
