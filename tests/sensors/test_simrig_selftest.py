@@ -72,3 +72,7 @@ def test_cli_writes_the_result_json(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "motorlab.cli", "selftest", "--drop-rate", "1.5"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--drop-rate" in bad.stderr and "Traceback" not in bad.stderr
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
+    nodev = subprocess.run([sys.executable, "-m", "motorlab.cli", "selftest", "--device", "97"],
+                           capture_output=True, text=True, timeout=120, env=env)
+    assert nodev.returncode == 2 and "camera device 97" in nodev.stderr and "Traceback" not in nodev.stderr

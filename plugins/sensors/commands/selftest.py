@@ -28,6 +28,9 @@ def register(sub) -> None:
         description="Flash a patch on the display and time when the camera sees it (median of >= 20 flashes). "
                     "Without --device this runs on the simulated rig with an injected latency.",
     )
+    p.add_argument("--device", metavar="N", help="real rig: camera device index (or video device path); flashes the "
+                   "projector window full screen white and times the camera")
+    p.add_argument("--fullscreen", action="store_true", help="real rig: open the flash window full screen")
     p.add_argument("--latency", type=float, default=0.1, metavar="S",
                    help="simulated rig: injected round trip, display change to frame arrival, s (default 0.1)")
     p.add_argument("--drop-rate", type=float, default=0.0, metavar="R", help="simulated rig: fraction of frames dropped (default 0)")
@@ -66,6 +69,8 @@ def run(args) -> int:
     from ..simrig.flash_latency import SimulatedFlashRig, estimate_latency, simulate_flash_test
 
     _check(args)
+    if args.device is not None:
+        return _run_device(args)
     rig = SimulatedFlashRig(round_trip_s=args.latency, display_lag_s=args.display_lag, drop_rate=args.drop_rate,
                             jitter_s=args.jitter, fps=args.fps, exposure_s=args.exposure)
     t0 = time.perf_counter()
@@ -84,14 +89,85 @@ def run(args) -> int:
     print(f"latency_s {res.latency_s:.4f} (round trip {res.round_trip_s:.4f} s; per flash p5 {res.p5_s:.4f}, "
           f"p95 {res.p95_s:.4f}; n {res.n}, {res.n_partial} mid-exposure); dropped frames {res.dropped_fraction:.1%}; "
           f"simulated rig, injected round trip {args.latency:.4f} s; {time.perf_counter() - t0:.2f} s")
-    if args.out:
-        path = Path(args.out)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(out, indent=2) + "\n")
-        except OSError as exc:
-            raise BadInput(f"-o {args.out}: cannot write the result: {exc.strerror or exc}") from exc
-        print(f"wrote {path}", file=sys.stderr)
+    _write(out, args.out)
+    return 0
+
+
+def _write(out: dict, path_arg: str | None) -> None:
+    if not path_arg:
+        return
+    path = Path(path_arg)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(out, indent=2) + "\n")
+    except OSError as exc:
+        raise BadInput(f"-o {path_arg}: cannot write the result: {exc.strerror or exc}") from exc
+    print(f"wrote {path}", file=sys.stderr)
+
+
+def _run_device(args) -> int:
+    """The real rig: flash the whole projector white, time the camera's view of it.
+
+    Not exercised by the test suite (no camera or display on the build
+    machines); the estimator it feeds is the one tested on the simulated rig.
+    The camera's whole-frame brightness is the patch signal, so no
+    calibration is needed; exposure is the camera's (or 1/fps when the
+    backend does not say), which the mid-exposure timing relies on.
+    """
+    import random
+    import threading
+
+    from motorlab.clock import SessionClock
+    from motorlab.display import Display
+
+    from ..camera import CameraSource
+    from ..simrig.flash_latency import MAX_ROUND_TRIP_S, FrameObservation, estimate_latency
+
+    clock = SessionClock()
+    device = int(args.device) if str(args.device).isdigit() else args.device
+    source = CameraSource(device, clock=clock)
+    display = Display(fullscreen=args.fullscreen, title="motorlab selftest")
+    obs: list[FrameObservation] = []
+    stop = threading.Event()
+
+    def capture() -> None:
+        while not stop.is_set():
+            f = source.read()
+            if f is None:
+                break
+            obs.append(FrameObservation(f.index, f.t_arrival_ns, float(f.image[::4, ::4].mean())))
+
+    reader = threading.Thread(target=capture, name="selftest camera", daemon=True)
+    reader.start()
+    rng = random.Random(args.seed)
+    flips: list[int] = []
+    try:
+        display.clear((0, 0, 0))
+        display.flip(clock)
+        time.sleep(1.0)  # let exposure and the detector's view settle on a dark screen
+        for _ in range(args.flashes):
+            display.clear((255, 255, 255))
+            flips.append(display.flip(clock))
+            time.sleep(4.0 / source.fps)
+            display.clear((0, 0, 0))
+            display.flip(clock)
+            time.sleep(MAX_ROUND_TRIP_S + rng.uniform(0.0, 0.15))
+            display.pump()
+    finally:
+        stop.set()
+        reader.join(timeout=2.0)
+        source.close()
+        display.close()
+    try:
+        res = estimate_latency(obs, flips, source.exposure_s)
+    except ValueError as exc:
+        raise BadInput(f"--device {args.device}: {exc}; is the camera pointed at the projection?") from exc
+    out = res.as_dict()
+    out.update({"source": f"camera {args.device}", "flashes": args.flashes,
+                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "software": _software()})
+    print(f"latency_s {res.latency_s:.4f} (round trip {res.round_trip_s:.4f} s; per flash p5 {res.p5_s:.4f}, "
+          f"p95 {res.p95_s:.4f}; n {res.n}); dropped frames {res.dropped_fraction:.1%}; camera {args.device}")
+    _write(out, args.out)
     return 0
 
 
