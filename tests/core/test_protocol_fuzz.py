@@ -7,6 +7,7 @@ unlocated message.
 from __future__ import annotations
 
 import copy
+import os
 import re
 
 import yaml
@@ -21,7 +22,8 @@ PILOT_TEXT = PILOT.read_text()
 PILOT_LINES = PILOT_TEXT.splitlines()
 PILOT_DATA = yaml.safe_load(PILOT_TEXT)
 LOCATED = re.compile(r"^fuzz\.yaml:(\d+):(\d+): ")
-FUZZ = settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# MOTORLAB_FUZZ_EXAMPLES=2000 for a longer hunt; the default keeps the suite fast.
+FUZZ = settings(max_examples=int(os.environ.get("MOTORLAB_FUZZ_EXAMPLES", "120")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def outcome(data: bytes):
@@ -30,7 +32,8 @@ def outcome(data: bytes):
         return load_protocol_bytes(data, label="fuzz.yaml", base_dir=PILOT.parent, resolver=fake_resolver)
     except ProtocolError as err:
         assert err.issues
-        n_lines = max(1, data.count(b"\n") + 1)
+        # YAML also breaks lines at \r, NEL (U+0085), U+2028 and U+2029
+        n_lines = len(re.findall("\r\n|[\n\r\x85\u2028\u2029]", data.decode("utf-8", "replace"))) + 1
         for issue in err.issues:
             m = LOCATED.match(str(issue))
             assert m, str(issue)

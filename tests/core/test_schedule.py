@@ -235,3 +235,20 @@ def test_fixed_design_writes_no_ledger(tmp_path):
     plan = plan_session(pilot(), "P01", tmp_path / "ledger.json")
     assert plan.block_order == ["practice", "main"] and plan.counterbalance_slot is None
     assert not (tmp_path / "ledger.json").exists()
+
+
+def test_pilot_with_the_installed_plugins_resolves_their_declared_defaults(tmp_path):
+    """Integration with the real deathstar and simulated_rig declarations (no fakes)."""
+    from motorlab import registry
+
+    p = load_protocol(PILOT)
+    star = registry.load("target", "deathstar")
+    rig = registry.load("sensor", "simulated_rig")
+    plan = plan_session(p, "P01", tmp_path / "l.json")
+    by_cond = {t.condition: t for t in plan.trials}
+    want = {q.name: q.default for q in star.parameters}
+    assert set(by_cond["default"].target_params) == set(want)
+    for name in ("L1", "L2", "m_st", "J_st", "g"):
+        assert by_cond["high-damping"].target_params[name] == pytest.approx(TABLE1[name])
+    assert by_cond["high-damping"].target_params["b1"] == 3.0 and by_cond["default"].target_params["b1"] == TABLE1["b1"]
+    assert by_cond["default"].sensors == [("simulated_rig", {q.name: q.default for q in rig.settings})]
