@@ -58,7 +58,11 @@ def pick_trial(data: SessionData, session: str | None = None, trial_index: int |
 
 
 def _trial_rows(frame: pd.DataFrame, session: str, trial_index: int) -> pd.DataFrame:
-    return frame[(frame["session"] == session) & (frame["trial_index"] == trial_index)].sort_values("t_trial")
+    """A trial's rows; a trial retried in a later part of a resumed session shows its last run."""
+    rows = frame[(frame["session"] == session) & (frame["trial_index"] == trial_index)]
+    if "part" in rows.columns and len(rows):
+        rows = rows[rows["part"] == rows["part"].max()]
+    return rows.sort_values("t_trial", kind="stable") if "t_trial" in rows.columns else rows
 
 
 def _title(data: SessionData, session: str, trial_index: int) -> str:
@@ -79,7 +83,7 @@ def plot_angles(data: SessionData, session: str | None = None, trial_index: int 
     session, trial_index = pick_trial(data, session, trial_index)
     state = _trial_rows(data[STATE], session, trial_index)
     shots = shot_table(data)
-    shots = shots[(shots["session"] == session) & (shots["trial_index"] == trial_index)]
+    shots = _trial_rows(shots, session, trial_index)
     fig = Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
     t = state["t_trial"].to_numpy(float)
@@ -107,7 +111,7 @@ def plot_plate_trajectories(data: SessionData, session: str | None = None, trial
     session, trial_index = pick_trial(data, session, trial_index)
     shapes = _trial_rows(data[SHAPES], session, trial_index)
     shots = shot_table(data)
-    shots = shots[(shots["session"] == session) & (shots["trial_index"] == trial_index)]
+    shots = _trial_rows(shots, session, trial_index)
     fig = Figure(figsize=(11, 5), layout="constrained")
     (ax_xy, ax_t) = fig.subplots(1, 2)
     plate_ids = sorted((i for i in shapes["id"].unique() if str(i).startswith("plate")), key=_plate_key)

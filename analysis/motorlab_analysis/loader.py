@@ -17,6 +17,7 @@ Several logs (or a directory of them) concatenate, with ``session`` and
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -34,7 +35,7 @@ SESSION, TRIAL, STATE, SHAPES, HITS, FRAMES, LOG = (
     "/session", "/trial", "/target/state", "/target/shapes", "/hits", "/render/frames", "/log",
 )
 SENSOR_PREFIX = "/sensor/"
-KEY_COLUMNS = ["session", "participant"]
+KEY_COLUMNS = ["session", "participant", "part"]
 
 
 @dataclass
@@ -42,8 +43,9 @@ class SessionData:
     """Tables of one or more session logs.
 
     ``tables`` maps topic -> DataFrame; ``sessions`` has one row per log
-    (participant, protocol, wall time of zero, versions, torn, ...);
-    ``metadata`` maps session id -> metadata record name -> decoded values.
+    (session, part, log id, participant, protocol, wall time of zero,
+    versions, torn, ...); ``metadata`` and ``attachments`` map a log id
+    (``P01/session-1``, ``P01/session-1.part2``) -> record name -> content.
     """
 
     tables: dict[str, pd.DataFrame]
@@ -97,29 +99,31 @@ def load_session(path_or_paths: str | Path | Iterable[str | Path]) -> SessionDat
     """
     paths = _expand(path_or_paths)
     logs = [read_log(p) for p in paths]
-    ids = _session_ids(logs)
     per_topic: dict[str, list[pd.DataFrame]] = {}
     session_rows, metadata, attachments = [], {}, {}
-    for log, sid in zip(logs, ids):
+    for log, (sid, part, log_id) in zip(logs, _log_ids(logs)):
         meta = {name: {k: parse_metadata_value(k, v) for k, v in rec.items()} for name, rec in log.metadata.items()}
         participant = _participant(meta, log)
-        metadata[sid] = meta
-        attachments[sid] = dict(log.attachments)
-        session_rows.append(_session_row(sid, participant, log, meta))
+        metadata[log_id] = meta
+        attachments[log_id] = dict(log.attachments)
+        session_rows.append(_session_row(sid, part, log_id, participant, log, meta))
         for topic, frame in _topic_frames(log).items():
+            _insert_key(frame, "part", part)
             _insert_key(frame, "participant", participant)
-            _insert_key(frame, "session", sid)
+            _insert_key(frame, "session", sid, own_wins=False)
             per_topic.setdefault(topic, []).append(frame)
     tables = {t: pd.concat(fs, ignore_index=True) if len(fs) > 1 else fs[0] for t, fs in per_topic.items()}
     return SessionData(tables=tables, sessions=pd.DataFrame(session_rows), metadata=metadata, attachments=attachments)
 
 
-def _insert_key(frame: pd.DataFrame, name: str, value) -> None:
-    """Put a key column first; a message's own field of that name wins where present."""
-    if name in frame.columns:
-        own = frame.pop(name)
+def _insert_key(frame: pd.DataFrame, name: str, value, own_wins: bool = True) -> None:
+    """Put a key column first; with ``own_wins`` a message's own field of that name wins where present."""
+    own = frame.pop(name) if name in frame.columns else None
+    if own is not None and own_wins:
         frame.insert(0, name, own.where(own.notna(), value))
     else:
+        if own is not None:  # keep the message's field beside the key rather than lose it
+            frame.insert(0, f"msg_{name}", own)
         frame.insert(0, name, value)
 
 
@@ -140,17 +144,35 @@ def _expand(path_or_paths) -> list[Path]:
     return paths
 
 
-def _session_ids(logs: list[LogRecords]) -> list[str]:
-    """A session id per log: the logged one if any, else the file name (made unique)."""
-    ids: list[str] = []
+_PART = re.compile(r"^(?P<stem>.+)\.part(?P<part>\d+)$")
+
+
+def _log_ids(logs: list[LogRecords]) -> list[tuple[str, int, str]]:
+    """(session, part, log id) per log.
+
+    A resumed session continues in ``<name>.partN.mcap`` (motorlab.scheduler.resume):
+    all its parts share one ``session``, ``participant/<name>``, so a trial retried
+    in a later part is a second attempt of the same trial; ``part`` tells them apart.
+    Different participants' logs often share a file name, hence the participant prefix.
+    """
+    out: list[tuple[str, int, str]] = []
     for log in logs:
         meta = log.metadata.get("session", {})
-        sid = meta.get("session_id") or log.path.stem
+        stem, part = log.path.stem, 1
+        m = _PART.match(stem)
+        if m:
+            stem, part = m.group("stem"), int(m.group("part"))
+        try:
+            part = int(meta.get("part", part))
+        except ValueError:
+            pass
+        participant = meta.get("participant")
+        sid = meta.get("session_id") or (f"{participant}/{stem}" if participant else stem)
         base, n = sid, 2
-        while sid in ids:
+        while any(o[0] == sid and o[1] == part for o in out):  # the same log twice, or copies
             sid, n = f"{base}~{n}", n + 1
-        ids.append(sid)
-    return ids
+        out.append((sid, part, sid if part == 1 else f"{sid}.part{part}"))
+    return out
 
 
 def _participant(meta: dict, log: LogRecords) -> str | None:
@@ -163,12 +185,14 @@ def _participant(meta: dict, log: LogRecords) -> str | None:
     return None if value is None else str(value)
 
 
-def _session_row(sid: str, participant, log: LogRecords, meta: dict) -> dict[str, Any]:
+def _session_row(sid: str, part: int, log_id: str, participant, log: LogRecords, meta: dict) -> dict[str, Any]:
     session_meta = meta.get("session", {})
     protocol = meta.get("protocol", {})
     wall = session_meta.get("wall_time_of_zero_ns")
     row: dict[str, Any] = {
         "session": sid,
+        "part": part,
+        "log": log_id,
         "participant": participant,
         "path": str(log.path),
         "protocol": _protocol_name(protocol),
@@ -181,7 +205,7 @@ def _session_row(sid: str, participant, log: LogRecords, meta: dict) -> dict[str
         "duration_s": (max(m.log_time_ns for m in log.messages) / NS_PER_S) if log.messages else 0.0,
     }
     for key, value in session_meta.items():
-        if key not in row and key not in ("participant", "session_id"):
+        if key not in row and key not in ("participant", "session_id", "part"):
             row[key] = value
     return row
 
@@ -258,7 +282,7 @@ def _state_row(data: dict) -> dict[str, Any]:
     return row
 
 
-_RESERVED = {"t", "log_time_ns", "session", "participant"}
+_RESERVED = {"t", "log_time_ns", "session", "participant", "part"}
 
 
 def _expand_fixed_lists(frame: pd.DataFrame) -> pd.DataFrame:

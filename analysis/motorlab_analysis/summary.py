@@ -28,14 +28,17 @@ import pandas as pd
 from .loader import HITS, TRIAL, SessionData
 
 NS_PER_S = 1_000_000_000
-TRIAL_KEYS = ["session", "participant", "trial_index", "attempt"]
+TRIAL_KEYS = ["session", "participant", "trial_index", "attempt", "part"]
 LABEL_FIELDS = ["trial_key", "block", "block_index", "condition", "practice", "repetition", "seed"]
 DEFAULT_GROUPS = ("participant", "block", "condition")
 
 
 def _attempts(trials: pd.DataFrame) -> pd.DataFrame:
-    """Number each trial's attempts: a new attempt starts at every ``prepare``."""
-    trials = trials.sort_values(["session", "log_time_ns"], kind="stable").copy()
+    """Number each trial's attempts: a new attempt starts at every ``prepare``.
+
+    Parts of a resumed session restart the session clock, so order is (part, log time).
+    """
+    trials = trials.sort_values(["session", "part", "log_time_ns"], kind="stable").copy()
     is_prepare = (trials["event"] == "prepare").astype(int)
     trials["attempt"] = is_prepare.groupby([trials["session"], trials["trial_index"]]).cumsum().clip(lower=1)
     return trials
@@ -69,11 +72,14 @@ def shot_table(data: SessionData) -> pd.DataFrame:
     rows = []
     for (session, index, attempt), events in trials.groupby(["session", "trial_index", "attempt"], sort=False):
         labels = _labels(events)
+        part = events["part"].iloc[0]
         start_ns = int(events["_t_ns"].min())
         t_activator = _first_time(events, "activator_hit")
-        later = trials[(trials["session"] == session) & (trials["trial_index"] == index) & (trials["attempt"] > attempt)]
+        later = trials[(trials["session"] == session) & (trials["part"] == part) & (trials["trial_index"] == index)
+                       & (trials["attempt"] > attempt)]
         stop_ns = int(later["_t_ns"].min()) if not later.empty else None
-        mine = hits[(hits["session"] == session) & (hits["trial_index"] == index) & (hits["t_ns"] >= start_ns)]
+        mine = hits[(hits["session"] == session) & (hits["part"] == part) & (hits["trial_index"] == index)
+                    & (hits["t_ns"] >= start_ns)]
         if stop_ns is not None:
             mine = mine[mine["t_ns"] < stop_ns]
         shots = _motion_shots(mine, t_activator).sort_values("t_ns", kind="stable")
@@ -82,7 +88,7 @@ def shot_table(data: SessionData) -> pd.DataFrame:
             t_ns = int(shot.t_ns)
             rows.append({
                 "session": session, "participant": labels.get("participant", shot.participant),
-                "trial_index": int(index), "attempt": int(attempt), "shot": k, "t_ns": t_ns,
+                "trial_index": int(index), "attempt": int(attempt), "part": part, "shot": k, "t_ns": t_ns,
                 "t_trial": float(shot.t_trial), "target_id": shot.target_id if isinstance(shot.target_id, str) else None,
                 "plate": _plate_number(shot.target_id), "hit": isinstance(shot.target_id, str),
                 "split_s": (t_ns - previous) / NS_PER_S if previous is not None else np.nan,
@@ -158,8 +164,9 @@ def trial_summary(data: SessionData, shots: pd.DataFrame | None = None) -> pd.Da
     rows = []
     for (session, index, attempt), events in trials.groupby(["session", "trial_index", "attempt"], sort=False):
         labels = _labels(events)
+        part = events["part"].iloc[0]
         row: dict = {"session": session, "participant": labels.pop("participant", None),
-                     "trial_index": int(index), "attempt": int(attempt), **labels, **_params(events)}
+                     "trial_index": int(index), "attempt": int(attempt), "part": part, **labels, **_params(events)}
         t_prepare = _first_time(events, "prepare")
         t_activator = _first_time(events, "activator_hit")
         t_motion = _first_time(events, "motion_start")
@@ -170,7 +177,7 @@ def trial_summary(data: SessionData, shots: pd.DataFrame | None = None) -> pd.Da
         row["activator_reaction_s"] = (t_activator - t_prepare) / NS_PER_S if None not in (t_activator, t_prepare) else np.nan
         row["activator_delay_s"] = (t_motion - t_activator) / NS_PER_S if None not in (t_motion, t_activator) else np.nan
         if not hits.empty:
-            mine = hits[(hits["session"] == session) & (hits["trial_index"] == index)]
+            mine = hits[(hits["session"] == session) & (hits["part"] == part) & (hits["trial_index"] == index)]
             mine = mine[mine["t_ns"] >= (t_prepare if t_prepare is not None else 0)]
             if t_activator is not None:
                 mine = mine[mine["t_ns"] <= t_activator]
@@ -270,11 +277,11 @@ def hit_offsets(data: SessionData, shots: pd.DataFrame | None = None) -> pd.Data
     columns = list(shots.columns) + ["plate_id", "cx", "cy", "radius", "dx_px", "dy_px", "r_px", "r_over_radius"]
     if shots.empty or shapes.empty:
         return pd.DataFrame(columns=columns)
-    by_trial = {key: g for key, g in shapes.groupby(["session", "trial_index"], sort=False)}
+    by_trial = {key: g for key, g in shapes.groupby(["session", "part", "trial_index"], sort=False)}
     rows = []
     for shot in shots.to_dict("records"):
         plate_id = shot["target_id"] if isinstance(shot["target_id"], str) else shot["nearest_id"]
-        frames = by_trial.get((shot["session"], shot["trial_index"]))
+        frames = by_trial.get((shot["session"], shot["part"], shot["trial_index"]))
         if frames is None or not isinstance(plate_id, str):
             continue
         track = frames[frames["id"] == plate_id].sort_values("t_trial")

@@ -48,6 +48,7 @@ class ScriptedTrial:
     aborted_reason: str | None = None  # aborted after its shots, if set
     duration_s: float = 3.0  # motion start -> end
     pre_activator_misses: int = 0  # shots at the activator that missed it
+    incomplete: bool = False  # the program died during this trial: no end/aborted event
 
     @property
     def key(self) -> str:
@@ -68,6 +69,7 @@ class ScriptedSession:
     trials: list[ScriptedTrial]
     wall_time_of_zero_ns: int = 1_765_000_000_000_000_000
     study: str = "scripted"
+    part: int = 1  # 2.. for the log of a resumed session (<name>.partN.mcap)
     logged: dict = field(default_factory=dict)  # topic -> list of messages as written
 
 
@@ -114,16 +116,18 @@ def write_session(path: Path, session: ScriptedSession) -> ScriptedSession:
         "seeds": {"session": 7},
         "versions": {"motorlab": "0.1.0", "deathstar": "0.1.0"},
         "git_revision": "0123abc",
+        "part": str(session.part),
     })
     log.metadata("protocol", {"name": "scripted-pilot", "json": json.dumps({"name": "scripted-pilot", "blocks": 2})})
     log.attach("protocol.yaml", "application/yaml", b"name: scripted-pilot\n")
-    put("/session", {"event": "start", "participant": session.participant, "part": 1,
+    put("/session", {"event": "start" if session.part == 1 else "resume", "participant": session.participant,
+                     "part": session.part,
                      "planned_trials": len(session.trials), "study": session.study}, 0.0)
     for trial in session.trials:
         _write_trial(put, session.participant, trial)
         log.checkpoint()
     last = session.trials[-1]
-    put("/session", {"event": "end", "participant": session.participant, "part": 1, "reason": "completed"},
+    put("/session", {"event": "end", "participant": session.participant, "part": session.part, "reason": "completed"},
         last.t_motion_s + last.duration_s + 0.5)
     log.close()
     session.logged = logged
@@ -208,6 +212,8 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
                           "x": hx, "y": hy, "target_id": tid, "miss_distance_px": dist,
                           "nearest_id": f"plate{target}", "sensor": "simulated_rig", "latency_s": 0.012},
                 t_ns / NS + 0.012)
+    if trial.incomplete:
+        return
     t_end = trial.t_motion_s + (trial.shots[-1].t_trial + 0.1 if trial.aborted_reason else trial.duration_s)
     n_hits = len(hits)
     if trial.aborted_reason:

@@ -89,3 +89,31 @@ def test_hit_offsets_recover_the_scripted_offsets(scripted):
             assert row.dx_px == pytest.approx(shot.dx, abs=0.1)
             assert row.dy_px == pytest.approx(shot.dy, abs=0.1)
             assert row.radius == PLATE_RADIUS_PX
+
+
+def test_resumed_session_parts_pool_into_one_session_with_attempts(tmp_path):
+    """Part 1 dies during trial 2; part 2 (clock restarted at 0) reruns trial 2 and runs trial 3."""
+    from dataclasses import replace
+    from unittest import mock
+
+    from scripted_session import ScriptedSession, default_trials, write_session
+
+    t0, t1, t2, t3 = default_trials(0)
+    folder = tmp_path / "P07"
+    folder.mkdir()
+    died = replace(t2, incomplete=True, shots=t2.shots[:2])
+    rerun = replace(t2, t_prepare_s=1.0)
+    later = replace(t3, t_prepare_s=6.0)
+    with mock.patch("os.fsync"):
+        write_session(folder / "session-1.mcap", ScriptedSession("P07", [t0, t1, died]))
+        write_session(folder / "session-1.part2.mcap", ScriptedSession("P07", [rerun, later], part=2))
+    data = load_session(folder)
+    assert list(data.sessions["part"]) == [1, 2] and set(data.sessions["session"]) == {"P07/session-1"}
+    summary = trial_summary(data).set_index(["trial_index", "attempt"])
+    assert list(summary.index) == [(0, 1), (1, 1), (2, 1), (2, 2), (3, 1)]
+    first, second = summary.loc[(2, 1)], summary.loc[(2, 2)]
+    assert (first["part"], first["status"], first["n_shots"]) == (1, "incomplete", 2)
+    assert (second["part"], second["status"], second["n_shots"]) == (2, "completed", len(t2.shots))
+    assert second["total_time_s"] == pytest.approx(t2.activator_delay_s + t2.shots[-1].t_trial, abs=1e-8)
+    assert summary.loc[(3, 1), "status"] == "aborted"
+    assert (summary["session"] == "P07/session-1").all()
