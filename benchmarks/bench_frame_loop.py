@@ -45,10 +45,15 @@ def stats(intervals_ns: np.ndarray, period_ns: int, late_ns: np.ndarray | None =
     return out
 
 
-def run_deadline(seconds: float, rate: float, load: bool) -> dict[str, float]:
+def run_deadline(seconds: float, rate: float, load: bool, threaded_log: bool = False, realtime: bool = True) -> tuple[dict[str, float], str]:
     clock = SessionClock()
     disp = Display((1280, 720), headless=True)
     pacer = FramePacer(clock, rate)
+    from motorlab.display import drop_realtime_priority, request_realtime_priority
+
+    # as `platform run` does: real-time priority first, so every thread of the process inherits it
+    # (a normal-priority thread preempted while holding the GIL stalls a real-time main thread)
+    prio = request_realtime_priority() if realtime else "normal priority"
     stop = threading.Event()
     log = None
     target = None
@@ -61,7 +66,7 @@ def run_deadline(seconds: float, rate: float, load: bool) -> dict[str, float]:
                 time.sleep(0.001)
 
         threading.Thread(target=sensor_thread, daemon=True).start()
-        log = SessionLog(os.path.join(tempfile.mkdtemp(), "bench.mcap"))
+        log = SessionLog(os.path.join(tempfile.mkdtemp(), "bench.mcap"), threaded=threaded_log)
         try:
             from swinging_plate.target import SwingingPlate
 
@@ -79,6 +84,12 @@ def run_deadline(seconds: float, rate: float, load: bool) -> dict[str, float]:
             target.step(t)
             target.render(disp.surface, t)
             log.write("/target/state", {"trial_index": 0, "t": t, "state": target.state()}, d)
+            shapes = [{"id": sh.id, "x": sh.x, "y": sh.y, "radius": sh.radius, "active": sh.active} for sh in target.shapes(t)]
+            log.write("/target/shapes", {"trial_index": 0, "t": t, "shapes": shapes * 3}, d)
+            for k in range(2):  # a 120 Hz camera's spot events
+                log.write("/sensor/cam/spot", {"sensor": "cam", "kind": "spot", "trial_index": 0, "t_ns": d, "t_device_ns": None, "t_arrival_ns": d, "data": {"x": 1.0, "y": 2.0}}, d)
+            if i % 180 == 179:
+                log.checkpoint()  # a trial end every 3 s
         pacer.wait(d)
         tf = disp.flip(clock)
         ft = pacer.flipped(d, tf)
@@ -87,11 +98,12 @@ def run_deadline(seconds: float, rate: float, load: bool) -> dict[str, float]:
             log.tick()
         flips.append(tf)
         late.append(tf - d)
+    drop_realtime_priority()
     stop.set()
     if log is not None:
         log.close()
     disp.close()
-    return stats(np.diff(np.array(flips)), pacer.period_ns, np.array(late))
+    return stats(np.diff(np.array(flips)), pacer.period_ns, np.array(late)), prio
 
 
 def run_clock_tick(seconds: float, rate: float) -> dict[str, float]:
@@ -114,16 +126,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0, help="duration of each measurement (300 for the full one)")
     ap.add_argument("--rate", type=float, default=60.0)
     ap.add_argument("--load", action="store_true", help="add a 1 kHz sensor thread, rendering and logging")
+    ap.add_argument("--threaded-log", action="store_true", help="with --load: log through the writer thread")
     ap.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO (what `platform run` does by default)")
     ap.add_argument("--baseline-seconds", type=float, default=None, help="duration of the Clock.tick baseline (default: min(seconds, 5))")
     a = ap.parse_args(argv)
     period_ms = 1e3 / a.rate
     base = run_clock_tick(a.baseline_seconds or min(a.seconds, 5.0), a.rate)
-    from motorlab.display import request_realtime_priority
-
-    prio = "normal priority" if a.no_realtime else request_realtime_priority()
-    ours = run_deadline(a.seconds, a.rate, a.load)
-    print(f"period {period_ms:.3f} ms, {a.seconds:g} s, load={'yes' if a.load else 'no'}, {prio}, machine load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    ours, prio = run_deadline(a.seconds, a.rate, a.load, a.threaded_log, realtime=not a.no_realtime)
+    print(f"period {period_ms:.3f} ms, {a.seconds:g} s, load={'yes' if a.load else 'no'}{' (writer thread)' if a.threaded_log else ''}, {prio}, machine load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     for name, s in (("pygame Clock.tick (baseline)", base), ("deadline loop", ours)):
         print(f"{name:30s} " + "  ".join(f"{k}={v:.3f}" for k, v in s.items()))
     ratio = base["p99_abs_err_ms"] / max(ours["p99_abs_err_ms"], 1e-6)

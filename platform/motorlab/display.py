@@ -45,9 +45,11 @@ def request_realtime_priority(priority: int = 10, switch_interval_s: float = 0.0
 
     On a busy machine ``time.sleep`` overshot by ~4 ms at the 99th percentile
     (more than the 1.5 ms spin margin), while a SCHED_FIFO thread overshot by
-    < 0.1 ms. Only the calling thread is changed (Linux), so call it after the
-    sensor threads have started. The loop sleeps most of each frame, so it
-    cannot starve the machine. Returns what was done, for the log.
+    < 0.1 ms. Only the calling thread is changed (Linux); threads it starts
+    later inherit the policy, which is wanted: a normal-priority thread that
+    is preempted while holding the GIL stalls a real-time main thread. The
+    loop sleeps most of each frame, and the kernel's RT throttling (95 %)
+    bounds any runaway. Returns what was done, for the log.
     """
     import sys
 

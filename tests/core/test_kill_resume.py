@@ -23,9 +23,13 @@ from motorlab.scheduler.resume import existing_parts
 PROGRESS = re.compile(r"\[P01\] trial \d+/\d+ (\S+):")
 
 
-def _run_and_kill(cmd, after_s):
-    """Start a run, SIGKILL it after ``after_s``; return the trial keys it reported finished."""
+def _run_and_kill(cmd, base, after_s):
+    """Start a run, SIGKILL it ``after_s`` after its new log part appears; return the trial keys it reported finished."""
+    n_parts = len(existing_parts(base))
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    give_up = time.monotonic() + 60  # start-up (imports) is slow on a loaded machine
+    while len(existing_parts(base)) == n_parts and time.monotonic() < give_up and proc.poll() is None:
+        time.sleep(0.02)
     time.sleep(after_s)
     os.kill(proc.pid, signal.SIGKILL)
     _, err = proc.communicate(timeout=30)
@@ -42,7 +46,7 @@ def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path, example_plugin, 
     reported: list[str] = []
     kills = 0
     for attempt in range(3):
-        rc, done, err = _run_and_kill(cmd + (["--resume"] if attempt else []), rng.uniform(2.0, 4.0))
+        rc, done, err = _run_and_kill(cmd + (["--resume"] if attempt else []), base, rng.uniform(0.3, 1.2))
         assert rc == -signal.SIGKILL, err
         reported += done
         kills += 1

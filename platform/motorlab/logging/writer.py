@@ -59,6 +59,23 @@ class _McapSink:
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
         self._closed = False
+        # fsync takes milliseconds (a dropped frame if done in the frame loop); the data is
+        # already in the OS after flush(), which is all kill -9 needs, so fsync runs beside it.
+        self._fsync_due = threading.Event()
+        self._fsync_stop = False
+        self._fsync_thread = threading.Thread(target=self._fsync_loop, name="motorlab-log-fsync", daemon=True)
+        self._fsync_thread.start()
+
+    def _fsync_loop(self) -> None:
+        while True:
+            self._fsync_due.wait()
+            self._fsync_due.clear()
+            if self._fsync_stop:
+                return
+            try:
+                os.fsync(self._fh.fileno())
+            except (OSError, ValueError):
+                return
 
     def channel(self, topic: str) -> int:
         cid = self._channel_ids.get(topic)
@@ -86,11 +103,14 @@ class _McapSink:
     def flush(self, fsync: bool = False) -> None:
         self._w.flush()
         if fsync:
-            os.fsync(self._fh.fileno())
+            self._fsync_due.set()
 
     def close(self) -> None:
         if not self._closed:
             self._closed = True
+            self._fsync_stop = True
+            self._fsync_due.set()
+            self._fsync_thread.join()
             self._w.finish()
             self._fh.flush()
             os.fsync(self._fh.fileno())
@@ -181,7 +201,7 @@ class SessionLog:
                 self._sink.flush()
 
     def checkpoint(self) -> None:
-        """Make everything written so far durable (trial end): flush and fsync, and wait for it."""
+        """Trial end: everything written so far reaches the OS now (safe from kill -9), fsync follows in the background."""
         self._call("flush", True)
 
     def close(self) -> None:
