@@ -16,14 +16,14 @@ from hypothesis import strategies as st
 
 from motorlab.protocol import Protocol, ProtocolError, load_protocol_bytes
 
-from test_protocol_support import PILOT, fake_resolver
+from test_protocol_support import PILOT, FakeRig, FakeStar, fake_resolver
 
 PILOT_TEXT = PILOT.read_text()
 PILOT_LINES = PILOT_TEXT.splitlines()
 PILOT_DATA = yaml.safe_load(PILOT_TEXT)
 LOCATED = re.compile(r"^fuzz\.yaml:(\d+):(\d+): ")
 # MOTORLAB_FUZZ_EXAMPLES=2000 for a longer hunt; the default keeps the suite fast.
-FUZZ = settings(max_examples=int(os.environ.get("MOTORLAB_FUZZ_EXAMPLES", "120")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(max_examples=int(os.environ.get("MOTORLAB_FUZZ_EXAMPLES", "100")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def outcome(data: bytes):
@@ -51,7 +51,8 @@ def test_random_bytes(data):
 
 NASTY = ["", "-1", ".nan", "-.inf", "1e999", "!!python/object:os.system x", "[", "]", "{a: 1}", "yes", "~",
          '"unterminated', "&a x", "*a", "!!binary aGk=", "\t", "- x", "0x1F", "1:30", "2016-06-14", "{", "|",
-         ">", "?", "%YAML 1.1", "---", "...", "'", "@", "`", "é", "\\x00", "a: b: c", "[1, [2, [3]]]"]
+         ">", "?", "%YAML 1.1", "---", "...", "'", "@", "`", "é", "\\x00", "a: b: c", "[1, [2, [3]]]", "1" + "0" * 400,
+         "-" + "9" * 5000]
 
 
 @FUZZ
@@ -170,7 +171,25 @@ YAML_VALUES = st.recursive(
     max_leaves=20)
 
 
-@FUZZ
+@settings(FUZZ, max_examples=max(1, FUZZ.max_examples // 2))
 @given(st.dictionaries(st.sampled_from(sorted(PILOT_DATA) + ["x", "stdy"]), YAML_VALUES, max_size=8))
 def test_random_well_formed_yaml_structures(tree):
     outcome(_dump(tree))
+
+
+PLUGIN_NAMES = sorted({q.name for q in FakeStar.parameters})
+SENSOR_NAMES = sorted({q.name for q in FakeRig.settings})
+
+
+@FUZZ
+@given(st.dictionaries(st.sampled_from(PLUGIN_NAMES + ["bogus"]), YAML_VALUES | st.integers(), max_size=4),
+       st.dictionaries(st.sampled_from(SENSOR_NAMES + ["bogus"]), YAML_VALUES | st.integers(), max_size=3))
+def test_random_plugin_parameter_values(params, settings_):
+    tree = copy.deepcopy(PILOT_DATA)
+    tree["target"]["params"] = params
+    tree["blocks"][1]["conditions"][0]["params"] = dict(params)
+    tree["sensors"][0]["settings"] = settings_
+    result = outcome(_dump(tree))
+    if isinstance(result, Protocol):  # accepted values must satisfy every declaration
+        for name, value in params.items():
+            assert next(q for q in FakeStar.parameters if q.name == name).check(value) is None

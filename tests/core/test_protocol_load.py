@@ -273,3 +273,11 @@ def test_yaml_booleans_where_text_is_expected_get_a_quoting_hint():
     err = errors_of(PILOT_TEXT.replace("  count: 2\n  prefix: P             # -> P01, P02\n", "  ids: [P01, no]\n"))
     issue = err.issues[0]
     assert issue.path == "participants.ids[1]" and "quotes" in issue.message and "False" in issue.message
+
+
+def test_integers_too_large_for_a_float_are_errors_not_crashes():
+    big = "1" + "0" * 400
+    err = errors_of(PILOT_TEXT.replace("b1: 3.0", "b1: " + big).replace("timeout_s: 8.0", "timeout_s: " + big))
+    by_path = {i.path: i for i in err.issues}
+    assert "not a usable number" in by_path["blocks[1].conditions[2].params.b1"].message
+    assert "trial.timeout_s" in by_path

@@ -215,6 +215,11 @@ def test_changing_the_design_mid_study_is_refused_with_the_ledger_named(tmp_path
     plan_session(protocol_from(design(3, count=6)), "P01", ledger)
     with pytest.raises(BadInput, match=r"ledger\.json.*blocks"):
         plan_session(protocol_from(design(4, count=6)), "P01", ledger)
+    broken = json.loads(ledger.read_text())
+    broken["assignments"]["P01"]["slot"] = "zero"
+    ledger.write_text(json.dumps(broken))
+    with pytest.raises(BadInput, match=r"assignments\.P01 must be"):
+        plan_session(protocol_from(design(3, count=6)), "P02", ledger)
     ledger.write_text("{not json")
     with pytest.raises(BadInput, match="not readable JSON"):
         plan_session(protocol_from(design(3, count=6)), "P01", ledger)

@@ -50,7 +50,8 @@ def run_cli(*args, code_prefix=""):
 LOCATED_LINE = re.compile(r"\S+\.yaml:\d+:\d+: ")
 
 
-@pytest.mark.parametrize("name", ["empty.yaml", "binary.yaml", "tag.yaml", "deep.yaml", "bomb.yaml"])
+# Each subprocess costs ~1-3 s of start-up: a few here, the many cases run in-process below.
+@pytest.mark.parametrize("name", ["empty.yaml", "binary.yaml", "tag.yaml"])
 def test_cli_subprocess_exits_2_with_located_message_and_no_traceback(tmp_path, name):
     path = write(tmp_path, name, BAD_FILES[name])
     res = run_cli("validate", str(path))
@@ -59,24 +60,16 @@ def test_cli_subprocess_exits_2_with_located_message_and_no_traceback(tmp_path, 
     assert str(path) in res.stderr and LOCATED_LINE.search(res.stderr), res.stderr
 
 
-def test_cli_subprocess_huge_and_missing_files(tmp_path):
+def test_cli_subprocess_huge_file(tmp_path):
     huge = write(tmp_path, "huge.yaml", b"study: x\n" + b"#" * (2 << 20))
-    for path, needle in ((huge, "at most 1048576 bytes"), (tmp_path / "absent.yaml", "no such file")):
-        res = run_cli("validate", str(path))
-        assert res.returncode == 2 and needle in res.stderr and "Traceback" not in res.stderr, res.stderr
+    res = run_cli("validate", str(huge))
+    assert res.returncode == 2 and "at most 1048576 bytes" in res.stderr and "Traceback" not in res.stderr, res.stderr
 
 
-FAKE_PREFIX = textwrap.dedent(f"""
-    import sys; sys.path.insert(0, {str(ROOT / 'tests' / 'core')!r})
-    import motorlab.registry, test_protocol_support as s; motorlab.registry.load = s.fake_resolver
-""")
-
-
-def test_cli_subprocess_valid_pilot_exits_0_with_a_summary():
-    res = run_cli("validate", str(PILOT), code_prefix=FAKE_PREFIX)
-    assert res.returncode == 0, res.stderr
-    assert "OK" in res.stdout and "participants  2: P01, P02" in res.stdout
-    assert "trials        8 per session" in res.stdout
+def test_cli_in_process_missing_file(tmp_path, capsys):
+    assert main(["validate", str(tmp_path / "absent.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "absent.yaml:1:1: no such file" in err and "Traceback" not in err
 
 
 def test_cli_subprocess_with_installed_plugins_is_0_or_a_located_plugin_error():

@@ -119,6 +119,11 @@ def _read(path: Path, protocol: Protocol, method: str, names: list[str]) -> dict
     if not isinstance(ledger, dict) or ledger.get("format") != LEDGER_FORMAT or not isinstance(
             ledger.get("assignments"), dict):
         raise BadInput(f"{path}: not a counterbalancing ledger (expected format {LEDGER_FORMAT!r})")
+    for pid, entry in ledger["assignments"].items():
+        if not (isinstance(entry, dict) and isinstance(entry.get("slot"), int) and not isinstance(entry["slot"], bool)
+                and entry["slot"] >= 0 and isinstance(entry.get("order"), list)):
+            raise BadInput(f"{path}: assignments.{pid} must be {{\"slot\": non-negative integer, \"order\": "
+                           f"[block names]}}, got {entry!r}; the ledger was edited by hand")
     for key, want in (("study", protocol.study), ("method", method), ("blocks", names)):
         if ledger.get(key) != want:
             raise BadInput(f"{path}: ledger has {key} {ledger.get(key)!r} but the protocol now has {want!r}; "

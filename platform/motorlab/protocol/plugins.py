@@ -63,7 +63,10 @@ def check_values(decl: Declared, given: Any, loc: tuple[Any, ...], report: Repor
                    f"{registry.did_you_mean(key, names)}",
                    ", ".join(names) if names else f"(the plugin declares no {what}s)")
             continue
-        reason = p.check(value)
+        try:
+            reason = p.check(value)
+        except (OverflowError, ValueError, TypeError):  # e.g. a 400-digit integer has no float value
+            reason = "not a usable number"
         if reason is None and p.kind == "path":
             path = (base_dir / value)
             if not path.is_file():
