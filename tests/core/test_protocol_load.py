@@ -281,3 +281,11 @@ def test_integers_too_large_for_a_float_are_errors_not_crashes():
     by_path = {i.path: i for i in err.issues}
     assert "not a usable number" in by_path["blocks[1].conditions[2].params.b1"].message
     assert "trial.timeout_s" in by_path
+
+
+@pytest.mark.parametrize("template", ["runs/{participant:d}.mcap", "runs/{participant!r}.mcap",
+                                      "runs/{participant:>999999999}.mcap", "runs/{participant[0]}.mcap",
+                                      "runs/{participant}}.mcap", "runs/{0}.mcap", "runs/{}.mcap"])
+def test_output_templates_that_would_fail_when_filled_in_are_refused(template):
+    err = errors_of(PILOT_TEXT.replace('"runs/{study}/{participant}/session-{session}.mcap"', repr(template)))
+    assert any(i.path == "output" for i in err.issues), str(err)

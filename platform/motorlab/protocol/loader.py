@@ -231,10 +231,15 @@ class _Checker:
     def _template(self, text: str, loc: tuple[Any, ...], allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> None:
         valid = ", ".join("{" + a + "}" for a in allowed)
         try:
-            used = [f for _, f, _, _ in string.Formatter().parse(text) if f is not None]
+            parsed = [(f, spec, conv) for _, f, spec, conv in string.Formatter().parse(text) if f is not None]
         except ValueError as exc:
             self.add(loc, f"bad placeholder syntax in {short_repr(text)}: {exc}", valid + " (write {{ }} for braces)")
             return
+        used = [f for f, _, _ in parsed]
+        for f, spec, conv in parsed:
+            if spec or conv:  # "{participant:d}" would fail (or pad to any width) when filled in
+                self.add(loc, f"placeholder {{{f}{'!' + conv if conv else ''}{':' + spec if spec else ''}}} "
+                         "has a conversion or format spec", valid + ", plain")
         for f in used:
             if f not in allowed:
                 self.add(loc, f"unknown placeholder {{{f}}}{registry.did_you_mean(f, allowed)}", valid)
