@@ -58,3 +58,48 @@ def rms(a: np.ndarray, b: np.ndarray) -> float:
     """RMS over theta1 and theta2 (columns 0 and 2 of states (M, 4)), pooled."""
     d = np.asarray(a)[..., [0, 2]] - np.asarray(b)[..., [0, 2]]
     return float(np.sqrt(np.mean(d**2)))
+
+
+def accuracy_table(
+    sequences: dict[str, list[tuple[float, int]]] | None = None,
+    rates_hz: tuple[float, ...] = (60.0, 120.0, 240.0, 600.0),
+    t_end: float = 5.0,
+    fps_out: float = 100.0,
+) -> list[dict[str, object]]:
+    """RMS error (rad, theta1 and theta2 pooled) of each integrator, step and event timing
+    against :func:`solve_reference`, over [0, t_end] sampled at fps_out."""
+    from .sweeps import FIG11_KNIFE_EDGE_SHOTS, outcomes
+
+    if sequences is None:
+        sequences = {
+            "reference 4,1,5,2,3": [(-0.1, 4), (0.38, 1), (0.8, 5), (1.27, 2), (1.71, 3)],
+            "Fig. 11 knife edge 4,3,2": list(FIG11_KNIFE_EDGE_SHOTS),
+        }
+    params = dynamics.StarParams()
+    t = np.arange(int(round(t_end * fps_out)) + 1) / fps_out
+    rows = []
+    for name, shots in sequences.items():
+        dep = dynamics.departure_times(shots, float(params.shot_to_departure_s))
+        ref = solve_reference(t, dep, params)
+        turns_ref = int(outcomes(ref[None], t, dep[None])["turns_over_top"][0])
+        for method in ("heun", "rk4"):
+            for hz in rates_hz:
+                for timing in ("exact", "frame"):
+                    sched = dynamics.PlateSchedule(dep[None], np.zeros(1))
+                    x = dynamics.simulate(t, sched, params, method=method, dt=1.0 / hz, event_timing=timing, on_diverge="nan")[0]
+                    turns = int(outcomes(x[None], t, dep[None])["turns_over_top"][0])
+                    rows.append({"sequence": name, "method": method, "rate_hz": hz, "timing": timing,
+                                 "rms_rad": rms(x, ref), "same_outcome": turns == turns_ref})
+    return rows
+
+
+if __name__ == "__main__":  # python -m deathstar.reference: print the README's accuracy table
+    rows = accuracy_table()
+    for seq in dict.fromkeys(r["sequence"] for r in rows):
+        print(f"\n{seq} (RMS rad over 5 s vs DOP853 rtol 1e-11; * = outcome differs from the reference)")
+        print("| method | timing | " + " | ".join(f"{int(h)} Hz" for h in (60, 120, 240, 600)) + " |")
+        print("|---|---|" + "---|" * 4)
+        for method in ("heun", "rk4"):
+            for timing in ("exact", "frame"):
+                cells = [r for r in rows if r["sequence"] == seq and r["method"] == method and r["timing"] == timing]
+                print(f"| {method} | {timing} | " + " | ".join(f"{r['rms_rad']:.1e}{'' if r['same_outcome'] else ' *'}" for r in cells) + " |")

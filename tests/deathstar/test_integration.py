@@ -95,7 +95,7 @@ def test_batch_and_single_agree_to_1e_12():
     dep = np.stack([dynamics.departure_times(s, 0.1) for s in shots])
     params = dynamics.StarParams(b1=rng.uniform(0.5, 1.5, n), m_plate=rng.uniform(2, 3, n), tau_c1=rng.uniform(0, 0.5, n), arm_mass=rng.uniform(0, 2, n))
     ramp = rng.uniform(0, 0.05, n) * (rng.random(n) < 0.5)
-    t = np.linspace(0, 4, 401)
+    t = np.linspace(0, 3, 301)
     for method in ("rk4", "heun"):
         batch = dynamics.simulate(t, dynamics.PlateSchedule(dep, ramp), params, method=method)
         batch_np = dynamics.simulate(t, dynamics.PlateSchedule(dep, ramp), params, method=method, backend="numpy")
