@@ -52,13 +52,14 @@ class DetectorConfig:
     relearn_alpha: float = 0.3  # learning rate while the guard is active
     row_phases: int = 4  # background rows updated per frame = 1/row_phases
     warmup_frames: int = 12  # frames averaged before detection starts
-    max_spot_area: int = 600  # px of the filtered candidate mask; larger = not a laser
+    max_spot_area: int = 1500  # px above the low threshold; larger = not a laser
+    max_spot_extent_px: int = 90  # width/height limit (a 40 px recoil streak fits)
     min_spot_area: int = 1
     large_margin_px: int = 12  # small components this close to a large one are rejected
     gain_jump: float = 0.12  # relative global gain change in one frame that trips the guard
     max_bright_fraction: float = 0.25  # fraction of candidate pixels that trips the guard
-    k_isolation: float = 3.0  # a spot must be isolated at this lower threshold (sigmas) ...
-    isolation_margin_px: int = 20  # ... within this margin around it (blob edges are not)
+    k_isolation: float = 3.0  # a spot must be compact at this lower threshold (sigmas) ...
+    isolation_margin_px: int = 20  # ... within this margin around its candidates (blob edges are not)
     guard_frames: int = 3  # frames detection stays suppressed after the guard trips
     streak_min_length_px: float = 10.0  # major-axis length above which a spot is a streak
     streak_min_elongation: float = 2.5  # major / minor axis ratio of a streak
@@ -138,6 +139,7 @@ class _Background:
     mean: np.ndarray  # float32, filtered image
     var: np.ndarray  # float32
     excess: np.ndarray  # float32 threshold on the excess: max(k sigma, floor)
+    excess_low: np.ndarray = None  # the same at k_isolation sigmas
     n: int = 0
 
 
@@ -227,7 +229,7 @@ class SpotDetector:
         cfg = self.config
         if self._bg is None:
             z = np.zeros_like(filt)
-            self._bg = _Background(mean=filt.copy(), var=z, excess=z.copy(), n=1)
+            self._bg = _Background(mean=filt.copy(), var=z, excess=z.copy(), excess_low=z.copy(), n=1)
             self._sum2 = np.zeros(filt.shape, np.float64)
             return
         bg = self._bg
@@ -251,6 +253,7 @@ class SpotDetector:
         bg = self._bg
         sd = np.sqrt(np.maximum(bg.var[rows], cfg.min_spread_dn**2))
         np.maximum(sd * cfg.k_sigma, cfg.floor_dn, out=bg.excess[rows])
+        np.multiply(bg.excess[rows], cfg.k_isolation / cfg.k_sigma, out=bg.excess_low[rows])
 
     def _global_gain(self, filt: np.ndarray, mean: np.ndarray) -> float:
         # Median on a sparse grid: robust to spots and to a blob covering < half the picture.
@@ -289,36 +292,48 @@ class SpotDetector:
     # -- components -------------------------------------------------------------
 
     def _components(self, img, filt, resid, cand, gain) -> list[Spot]:
+        """Spots = components of the *low*-threshold mask that contain candidate
+        (high-threshold) pixels and stay compact. A laser spot is compact at a
+        low threshold; the edge of a moving person or a lamp, broken into
+        islands by noise at the high threshold, joins up at the low one into
+        something large that runs out of the search window."""
         cfg = self.config
+        H, W = img.shape
+        m = cfg.isolation_margin_px
         x0, y0, w0, h0 = cv2.boundingRect(cand)
-        roi = cand[y0: y0 + h0, x0: x0 + w0]
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
+        xa, ya, xb, yb = max(0, x0 - m), max(0, y0 - m), min(W, x0 + w0 + m), min(H, y0 + h0 + m)
+        low = cv2.compare(resid[ya:yb, xa:xb], self._bg.excess_low[ya:yb, xa:xb], cv2.CMP_GT)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(low, connectivity=8)
         if n <= 1:
             return []
-        areas = stats[1:, cv2.CC_STAT_AREA]
-        large = [i + 1 for i in np.nonzero(areas > cfg.max_spot_area)[0]]
-        m = cfg.large_margin_px
-        large_boxes = [
-            (stats[i, 0] - m, stats[i, 1] - m, stats[i, 0] + stats[i, 2] + m, stats[i, 1] + stats[i, 3] + m) for i in large
-        ]
+        seeds = np.bincount(labels[cand[ya:yb, xa:xb] > 0], minlength=n)
+        seeds[0] = 0
+        sx, sy, sw, sh, sa = (stats[:, k] for k in range(5))
+        rw, rh = xb - xa, yb - ya
+        # touching a window edge that lies inside the image = extends beyond the margin
+        escapes = ((sx == 0) & (xa > 0)) | ((sy == 0) & (ya > 0)) | ((sx + sw == rw) & (xb < W)) | ((sy + sh == rh) & (yb < H))
+        large = (sa > cfg.max_spot_area) | (sw > cfg.max_spot_extent_px) | (sh > cfg.max_spot_extent_px) | escapes
+        ok = (seeds > 0) & ~large & (sa >= cfg.min_spot_area)
+        idx = np.nonzero(ok)[0]
+        if idx.size == 0:
+            return []
+        big = np.nonzero(large & (sa > 0))[0]
+        big = big[big > 0]
+        g = cfg.large_margin_px
         spots = []
-        H, W = img.shape
-        for i in range(1, n):
-            area = int(stats[i, cv2.CC_STAT_AREA])
-            if area > cfg.max_spot_area or area < cfg.min_spot_area:
-                continue
-            bx, by, bw, bh = (int(v) for v in stats[i, :4])
-            if any(bx < X1 and bx + bw > X0 and by < Y1 and by + bh > Y0 for X0, Y0, X1, Y1 in large_boxes):
-                continue
-            gx, gy = bx + x0, by + y0
+        for i in idx:
+            bx, by, bw, bh, area = (int(v) for v in stats[i])
+            if big.size and np.any(
+                (sx[big] - g < bx + bw) & (sx[big] + sw[big] + g > bx) & (sy[big] - g < by + bh) & (sy[big] + sh[big] + g > by)
+            ):
+                continue  # next to a large structure (a person's outline, a lamp): not trusted
+            gx, gy = bx + xa, by + ya
             sub_lab = labels[by: by + bh, bx: bx + bw] == i
             sub_res = resid[gy: gy + bh, gx: gx + bw]
             sub_exc = self._bg.excess[gy: gy + bh, gx: gx + bw]
             # excess / threshold x k_sigma = excess in sigmas (or floor-limited sigmas)
             score = float(np.max(np.where(sub_lab, sub_res / sub_exc, 0.0))) * cfg.k_sigma
             if score < cfg.k_peak:
-                continue
-            if not self._isolated(resid, gx, gy, bw, bh):
                 continue
             spot = self._measure(img, gain, gx, gy, bw, bh, area, score)
             if spot is None:
@@ -329,28 +344,6 @@ class SpotDetector:
                     continue
             spots.append(spot)
         return spots
-
-    def _isolated(self, resid, gx, gy, bw, bh) -> bool:
-        """A laser spot stays compact at a low threshold; the edge of a moving
-        person or a lamp, broken into islands by noise at the high threshold,
-        joins up into something that runs out of the window."""
-        cfg = self.config
-        H, W = resid.shape
-        m = cfg.isolation_margin_px
-        xa, ya, xb, yb = max(0, gx - m), max(0, gy - m), min(W, gx + bw + m), min(H, gy + bh + m)
-        low = cv2.compare(resid[ya:yb, xa:xb], self._bg.excess[ya:yb, xa:xb] * (cfg.k_isolation / cfg.k_sigma), cv2.CMP_GT)
-        n, lab, st, _ = cv2.connectedComponentsWithStats(low, connectivity=8)
-        seeds = np.unique(lab[gy - ya: gy - ya + bh, gx - xa: gx - xa + bw])
-        for k in seeds:
-            if k == 0:
-                continue
-            x, y, w, h, a = st[k]
-            # touching a window edge that lies inside the image = extends beyond the margin
-            if (x == 0 and xa > 0) or (y == 0 and ya > 0) or (x + w == xb - xa and xb < W) or (y + h == yb - ya and yb < H):
-                return False
-            if w > bw + m or h > bh + m:  # runs far along the image border
-                return False
-        return True
 
     def _measure(self, img, gain, gx, gy, bw, bh, area, score) -> Spot | None:
         """Sub-pixel centroid (or streak start) from the raw image around a component."""

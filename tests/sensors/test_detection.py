@@ -36,9 +36,11 @@ def test_pulses_at_6_sigma_found_995_percent():
     i = 0
     for i in range(14):
         pipe.process(frame(scene.frame(i), i))
-    for k in range(200):
+    for k in range(125):
         i += 1
-        pulses = [(rng.uniform(20 + c * 120, 120 + c * 120), rng.uniform(20, 460), 6 * NOISE, 1.3) for c in range(5)]
+        # 8 pulses a frame, one per cell of a 4 x 2 grid, anywhere (sub-pixel) inside its cell
+        pulses = [(rng.uniform(20 + c % 4 * 150, 140 + c % 4 * 150), rng.uniform(20 + c // 4 * 230, 220 + c // 4 * 230), 6 * NOISE, 1.3)
+                  for c in range(8)]
         truth[i] = pulses
         hits += pipe.process(frame(scene.frame(i, pulses), i))
         i += 1  # one dark frame: each pulse is its own hit
@@ -54,17 +56,17 @@ def test_pulses_at_6_sigma_found_995_percent():
 
 
 def test_no_false_hits_with_ambient_drift_blob_and_flicker():
-    """1500 shot-free frames (50 s at 30 fps, a blob crossing the view): the full 10 minutes is in benchmarks/bench_detection.py."""
+    """900 shot-free frames (30 s at 30 fps; the blob crosses the view ~11 times): the full 10 minutes is in benchmarks/bench_detection.py."""
     scene = SpotScene(noise_sd=NOISE, seed=7, flicker_amplitude=0.05, flicker_hz=7.0, ambient_drift=0.3,
-                      drift_period_s=20.0, blob_speed_px_s=300.0, blob_delta=35.0)
+                      drift_period_s=20.0, blob_speed_px_s=400.0, blob_delta=35.0)
     pipe = LaserPipeline()
     hits = []
-    for i in range(1500):
+    for i in range(900):
         hits += pipe.process(frame(scene.frame(i), i))
     hits += pipe.flush()
     assert hits == [], [(h.onset_index, round(h.x), round(h.y), round(h.sigma_score, 1)) for h in hits[:5]]
     # and the blob did not blind the detector: frames were analysed, not suppressed
-    assert pipe.detector.frames_suppressed < 15
+    assert pipe.detector.frames_suppressed < 10
 
 
 def test_dark_blob_and_pulse_next_to_it():
@@ -147,7 +149,7 @@ def test_held_laser_is_not_learned_into_the_background():
     scene = SpotScene(noise_sd=NOISE, seed=12)
     det = SpotDetector()
     i = warm(det, scene)
-    for j in range(i, i + 300):  # 10 s held on
+    for j in range(i, i + 150):  # 5 s held on (the background would absorb it in ~3 s if learned)
         d = det.process(frame(scene.frame(j, [(200.0, 150.0, 25.0, 1.3)]), j))
     assert len(d) == 1 and abs(d[0].x - 200) < 0.5
 

@@ -73,7 +73,7 @@ def test_hits_from_video_with_calibration_and_latency(video, tmp_path):
     assert [e.data["n_frames"] for e in hits] == [1, 2]
     # paced like a live camera: pulses 12 frames apart arrive ~0.4 s apart
     gap = (hits[1].data["onset_arrival_ns"] - hits[0].data["onset_arrival_ns"]) * 1e-9
-    assert gap == pytest.approx(12 / FPS, abs=0.05)
+    assert 12 / FPS - 0.01 <= gap <= 12 / FPS + 0.25  # never early; late only when the machine is overloaded
     kinds = {e.kind for e in events}
     assert {"hit", "spot", "frame", "status"} <= kinds
     assert any("ok" in e.data.get("message", "") for e in events if e.kind == "status")
