@@ -118,7 +118,9 @@ def find_pivot(u: np.ndarray, v: np.ndarray, rest_u: np.ndarray, rest_v: np.ndar
     rv = float(np.median(rest_v)) if rest_v.size else float(np.nanmedian(v))
     res = np.hypot(np.asarray(u) - ru, np.asarray(v) - (rv - L2_prior_px)) - L2_prior_px
     res = res[np.isfinite(res)]
-    return CircleFit(ru, rv - L2_prior_px, L2_prior_px, float(np.sqrt(np.median(res * res))), free.arc_rad), "level camera, known radius"
+    uu, vv = _finite(u, v)
+    arc = _arc(uu, vv, ru, rv - L2_prior_px)
+    return CircleFit(ru, rv - L2_prior_px, L2_prior_px, float(np.sqrt(np.median(res * res))), arc), "level camera, known radius"
 
 
 def camera_roll(pivot_u: float, pivot_v: float, rest_u: np.ndarray, rest_v: np.ndarray) -> float:

@@ -42,15 +42,31 @@ def area_gate(area: np.ndarray, window: int, tolerance: float) -> np.ndarray:
     return np.isfinite(rel) & (rel <= tolerance)
 
 
-def local_quadratic_residuals(t: np.ndarray, x: np.ndarray, half: int) -> np.ndarray:
+def local_quadratic_residuals(t: np.ndarray, x: np.ndarray, half: int, tolerance: float) -> np.ndarray:
     """x[k] minus a quadratic fitted to its neighbours within +-half samples (itself left out).
 
-    Two passes: the second refits without neighbours the first found far off,
-    so a run of two or three bad samples cannot hide each other.
+    A bad neighbour would bend the fit towards itself, so the neighbour that
+    fits worst (by deleted residual) is dropped while it misses by more than ``tolerance``
+    (up to three times, keeping at least four): a run of two or three bad
+    samples cannot vouch for each other.
     """
     n = x.size
     res = np.full(n, np.nan)
     ok = np.isfinite(x)
+    # Frames are (nearly) evenly spaced, so a fit depends only on which neighbours it uses:
+    # cache its pseudo-inverse and leverages by their offsets.
+    dt = float(np.median(np.diff(t))) if n > 1 else 1.0
+    cache: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def design(offsets: np.ndarray):
+        key = tuple(offsets.tolist())
+        if key not in cache:
+            tt = offsets * dt
+            A = np.column_stack([np.ones_like(tt), tt, tt * tt])
+            pinv = np.linalg.pinv(A)
+            cache[key] = (A, pinv, np.clip(np.einsum("ij,ji->i", A, pinv), 0.0, 0.999))
+        return cache[key]
+
     for k in range(n):
         if not ok[k]:
             continue
@@ -63,17 +79,18 @@ def local_quadratic_residuals(t: np.ndarray, x: np.ndarray, half: int) -> np.nda
                 break
         if idx.size < 4:
             continue
-        tt = t[idx] - t[k]
+        offsets = idx - k
         xx = x[idx]
-        for _ in range(2):
-            A = np.column_stack([np.ones_like(tt), tt, tt * tt])
-            coef, *_ = np.linalg.lstsq(A, xx, rcond=None)
-            r = xx - A @ coef
-            s = MAD_TO_SIGMA * np.median(np.abs(r)) + 1e-9
-            keep = np.abs(r) <= 3.0 * s + 1e-6
-            if keep.all() or keep.sum() < 4:
+        for _ in range(4):
+            A, pinv, lev = design(offsets)
+            coef = pinv @ xx
+            # Deleted residuals r_i / (1 - h_ii): how far each neighbour is from the fit made
+            # without it. Plain residuals hide a bad sample at the window's edge (high leverage).
+            r = np.abs(xx - A @ coef) / (1.0 - lev)
+            worst = int(np.argmax(r))
+            if r[worst] <= tolerance or offsets.size <= 4:
                 break
-            tt, xx = tt[keep], xx[keep]
+            offsets, xx = np.delete(offsets, worst), np.delete(xx, worst)
         res[k] = x[k] - coef[0]
     return res
 
@@ -85,7 +102,7 @@ def angle_gate(t: np.ndarray, x: np.ndarray, half: int, n_sigma: float, floor: f
     the track, but never below ``floor`` (rad): on clean data the noise is
     tiny and a bare n-sigma rule would reject perfectly good samples.
     """
-    res = local_quadratic_residuals(t, x, half)
+    res = local_quadratic_residuals(t, x, half, floor)
     finite = np.isfinite(res)
     sigma = MAD_TO_SIGMA * np.median(np.abs(res[finite])) if finite.any() else 0.0
     thr = max(n_sigma * sigma, floor)

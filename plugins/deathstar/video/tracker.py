@@ -72,25 +72,19 @@ def _components(mask: np.ndarray, min_px: int):
     return labels, stats, cents, keep
 
 
-def hub_centre(mask: np.ndarray, stat: np.ndarray) -> tuple[float, float]:
-    """Centre of the star's hub: the thickest part of its blob.
+def hub_centre(mask: np.ndarray) -> tuple[float, float]:
+    """Centre of the star's hub: the thickest part of its blob (mask cropped to the blob's box).
 
     Not the blob's centroid: each plate hides the end of its arm, so the
     blob's centroid moves every time a plate leaves. The hub is the only
     place far (in distance-transform terms) from every edge; the pixels
-    deeper than half the maximum depth form a disc around its centre.
+    deeper than half the maximum depth form a disc around its centre, and
+    their depth-weighted centroid is that centre to a fraction of a pixel.
     """
-    x, y, w, h = (int(stat[cv2.CC_STAT_LEFT]), int(stat[cv2.CC_STAT_TOP]), int(stat[cv2.CC_STAT_WIDTH]), int(stat[cv2.CC_STAT_HEIGHT]))
-    sub = np.pad(mask[y : y + h, x : x + w], 1)
-    depth = cv2.distanceTransform(sub, cv2.DIST_L2, 5)
-    core = (depth >= 0.5 * depth.max()).astype(np.uint8)
-    n, labels, stats, cents = cv2.connectedComponentsWithStats(core)
-    peak = np.unravel_index(int(np.argmax(depth)), depth.shape)
-    k = labels[peak]
-    weights = np.where(labels == k, depth, 0.0)
-    total = weights.sum()
-    vv, uu = np.indices(depth.shape)
-    return float((uu * weights).sum() / total) + x - 1, float((vv * weights).sum() / total) + y - 1
+    depth = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)
+    weights = np.where(depth >= 0.5 * depth.max(), depth, 0.0)
+    mo = cv2.moments(weights.astype(np.float32))
+    return mo["m10"] / mo["m00"] - 1, mo["m01"] / mo["m00"] - 1
 
 
 def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) -> tuple[FrameBlobs, dict[str, np.ndarray]]:
@@ -105,22 +99,21 @@ def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) 
     m_anchor = hsv_mask(hsv, s.anchor)
     out = FrameBlobs()
 
-    # Star: the largest blob of star paint plus arm paint.
+    # Star: the largest blob of star paint plus arm paint; the rest of the work happens in its box.
     body = cv2.morphologyEx(m_star | m_arm, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     labels, stats, cents, keep = _components(body, s.min_blob_px)
     star_label = None
     if keep:
         star_label = max(keep, key=lambda k: stats[k, cv2.CC_STAT_AREA])
-        star_mask = (labels == star_label).astype(np.uint8)
-        hu, hv = hub_centre(star_mask, stats[star_label])
-        out.star = (hu + x0, hv + y0, float(stats[star_label, cv2.CC_STAT_AREA]))
-        # Arm: arm paint inside that star blob.
-        arm_in = cv2.bitwise_and(m_arm, m_arm, mask=star_mask)
-        a_labels, a_stats, _, a_keep = _components(arm_in, max(3, s.min_blob_px // 3))
-        if a_keep:
-            k = max(a_keep, key=lambda j: a_stats[j, cv2.CC_STAT_AREA])
-            mo = cv2.moments((a_labels == k).astype(np.uint8), binaryImage=True)
-            au, av = mo["m10"] / mo["m00"] + x0, mo["m01"] / mo["m00"] + y0
+        bx, by, bw, bh = (int(v) for v in stats[star_label, :4])
+        star_mask = (labels[by : by + bh, bx : bx + bw] == star_label).astype(np.uint8)
+        hu, hv = hub_centre(star_mask)
+        out.star = (hu + bx + x0, hv + by + y0, float(stats[star_label, cv2.CC_STAT_AREA]))
+        # Arm: arm paint inside that star blob (the star has one coloured arm).
+        arm_in = cv2.bitwise_and(m_arm[by : by + bh, bx : bx + bw], star_mask * 255)
+        mo = cv2.moments(arm_in, binaryImage=True)
+        if mo["m00"] >= max(3, s.min_blob_px // 3):
+            au, av = mo["m10"] / mo["m00"] + bx + x0, mo["m01"] / mo["m00"] + by + y0
             if s.arm_direction == "axis":
                 # The arm's long axis (second moments) points from the hub to the plate; partial
                 # occlusion of one end moves the centroid along the axis but barely turns it.
@@ -136,8 +129,9 @@ def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) 
     # Anchors: the two largest anchor blobs, left to right (one is enough for translation).
     labels_a, stats_a, _, keep_a = _components(m_anchor, s.min_blob_px)
     for k in sorted(keep_a, key=lambda j: -stats_a[j, cv2.CC_STAT_AREA])[:2]:
-        mo = cv2.moments((labels_a == k).astype(np.uint8), binaryImage=True)
-        out.anchors.append((mo["m10"] / mo["m00"] + x0, mo["m01"] / mo["m00"] + y0, mo["m00"]))
+        bx, by, bw, bh = (int(v) for v in stats_a[k, :4])
+        mo = cv2.moments((labels_a[by : by + bh, bx : bx + bw] == k).astype(np.uint8), binaryImage=True)
+        out.anchors.append((mo["m10"] / mo["m00"] + bx + x0, mo["m01"] / mo["m00"] + by + y0, mo["m00"]))
     out.anchors.sort()
 
     masks = {"star": m_star, "arm": m_arm, "anchor": m_anchor}
@@ -203,8 +197,8 @@ def _apply(M: np.ndarray, u: np.ndarray, v: np.ndarray):
     return M[:, 0, 0] * u + M[:, 0, 1] * v + M[:, 0, 2], M[:, 1, 0] * u + M[:, 1, 1] * v + M[:, 1, 2]
 
 
-def measure_video(path: Path, s: TrackSettings, plate_every: int = 10) -> tuple[pd.DataFrame, float]:
-    """Raw blob measurements of every frame (full-image pixels) and the frame rate."""
+def measure_video(path: Path, s: TrackSettings, plate_every: int = 10) -> tuple[pd.DataFrame, list, float]:
+    """Raw blob measurements of every frame (full-image pixels), the anchors per frame, and the frame rate."""
     info = video_info(path)
     if s.roi is not None:
         x, y, w, h = s.roi
@@ -218,8 +212,7 @@ def measure_video(path: Path, s: TrackSettings, plate_every: int = 10) -> tuple[
     if not rows:
         raise BadInput(f"{path}: the video has no frames")
     df = pd.DataFrame(rows, columns=["tau", "star_u", "star_v", "star_area", "arm_u", "arm_v", "arm_area", "plate_dist", "n_anchors"])
-    df.attrs["anchors"] = anchors
-    return df, info["fps"]
+    return df, anchors, info["fps"]
 
 
 def track(
@@ -227,13 +220,9 @@ def track(
     t0_video_s: float,
     s: TrackSettings = TrackSettings(),
     nominal_L2_over_L1: float = 0.80 / 0.73,
-    raw: pd.DataFrame | None = None,
-    fps: float | None = None,
 ) -> TrackResult:
     """Video -> theta1/theta2 per frame. ``t0_video_s``: video time when plate 4 leaves (t = 0)."""
-    if raw is None:
-        raw, fps = measure_video(path, s)
-    df = raw.copy()
+    df, anchors, fps = measure_video(path, s)
     n = len(df)
     reason = np.array([""] * n, dtype=object)
 
@@ -242,7 +231,7 @@ def track(
         reason[new] = why
 
     win = outliers.frames(s.area_window_s, fps, 5)
-    M, cam_ok, n_anchor = _camera_motion(df.attrs.get("anchors", [[]] * n), win, s.area_tolerance)
+    M, cam_ok, n_anchor = _camera_motion(anchors, win, s.area_tolerance)
     if n_anchor == 0:
         raise BadInput(f"{path}: no anchor blob found in any frame, so camera shake cannot be removed; adjust --hsv-anchor (now {s.anchor.as_text()}) or --roi, and check with --preview")
     flag(~cam_ok, "anchor_missing")
