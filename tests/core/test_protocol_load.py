@@ -156,7 +156,7 @@ def test_duplicate_keys_are_errors_at_the_second_occurrence():
     text = PILOT_TEXT.replace("  iti_s: 1.0", "  iti_s: 1.0\n  iti_s: 2.0")
     err = errors_of(text)
     dup = [i for i in err.issues if "duplicate key 'iti_s'" in i.message]
-    assert len(dup) == 1 and dup[0].line == line_of(text, "iti_s: 2.0")
+    assert len(dup) == 1 and dup[0].line == line_of(text, "iti_s: 2.0") and dup[0].path == "trial.iti_s"
 
 
 @pytest.mark.parametrize("tagged", ["!!python/object/apply:os.system ['echo hi']", "!!binary aGk=",

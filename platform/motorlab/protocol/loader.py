@@ -56,7 +56,7 @@ def load_protocol_bytes(data: bytes, label: str = "<protocol>", base_dir: Path |
     except yamlsafe.YamlProblem as p:
         raise ProtocolError(label, [Issue(label, p.line, p.column, "", p.message)]) from None
     root, problems = yamlsafe.parse(text)
-    issues = [Issue(label, p.line, p.column, "", p.message) for p in problems]
+    issues = [Issue(label, p.line, p.column, format_path(p.path) if p.path else "", p.message) for p in problems]
     if root is None:
         if not issues:  # a stream with no document: only comments / blank lines
             issues.append(Issue(label, 1, 1, "", "the file has only comments or blank lines; the top level "

@@ -54,9 +54,9 @@ ProtocolLoader.add_implicit_resolver(
 class YamlProblem(Exception):
     """A problem that stops reading: ``line``/``column`` are 1-based."""
 
-    def __init__(self, message: str, line: int = 1, column: int = 1):
+    def __init__(self, message: str, line: int = 1, column: int = 1, path: tuple[Any, ...] = ()):
         super().__init__(message)
-        self.message, self.line, self.column = message, line, column
+        self.message, self.line, self.column, self.path = message, line, column, path
 
 
 @dataclass(eq=False)
@@ -163,13 +163,13 @@ def _shown(tag: str) -> str:
     return "!!" + tag[len(_T):] if tag.startswith(_T) else tag
 
 
-def _scalar(loader: ProtocolLoader, ev: Any, problems: list[YamlProblem]) -> Node:
+def _scalar(loader: ProtocolLoader, ev: Any, problems: list[YamlProblem], path: tuple[Any, ...]) -> Node:
     line, col = _mark(ev.start_mark)
     explicit = ev.tag not in (None, "!")
     tag = ev.tag if explicit else loader.resolve(yaml.ScalarNode, ev.value, ev.implicit)
     if explicit and tag not in _SCALAR_TAGS:
         problems.append(YamlProblem(f"YAML tag {_shown(ev.tag)!r} is not allowed; use plain values "
-                                    "(strings, numbers, true/false, null, lists, mappings)", line, col))
+                                    "(strings, numbers, true/false, null, lists, mappings)", line, col, path))
         return Node("scalar", line, col, value=ev.value, raw=ev.value)
     if tag == STR or tag in _AS_TEXT or tag not in _SCALAR_TAGS:
         return Node("scalar", line, col, value=ev.value, raw=ev.value)
@@ -178,7 +178,7 @@ def _scalar(loader: ProtocolLoader, ev: Any, problems: list[YamlProblem]) -> Nod
         value = loader.yaml_constructors[tag](loader, ynode)
     except Exception as exc:  # e.g. an int with 5000 digits, or "!!int abc"
         problems.append(YamlProblem(f"cannot read {ev.value[:40]!r} as {tag.rsplit(':', 1)[-1]}: "
-                                    f"{type(exc).__name__}", line, col))
+                                    f"{type(exc).__name__}", line, col, path))
         return Node("scalar", line, col, value=ev.value, raw=ev.value)
     return Node("scalar", line, col, value=value, raw=ev.value)
 
@@ -189,6 +189,16 @@ def _build(loader: ProtocolLoader, problems: list[YamlProblem]) -> Node | None:
     stack: list[list[Any]] = []
     root: Node | None = None
     documents = 0
+
+    def where(depth: int) -> tuple[Any, ...]:
+        """Field path of the value now being read inside the first ``depth`` open collections."""
+        out: list[Any] = []
+        for node, _, pending in stack[:depth]:
+            if node.kind == "seq":
+                out.append(len(node.items))
+            elif pending is not None:
+                out.append(pending.raw if pending.raw is not None else "?")
+        return tuple(out)
 
     def attach(child: Node) -> None:
         nonlocal root
@@ -203,7 +213,7 @@ def _build(loader: ProtocolLoader, problems: list[YamlProblem]) -> Node | None:
             frame[2] = child
         else:
             key, frame[2] = frame[2], None
-            _add_entry(parent, key, child, problems)
+            _add_entry(parent, key, child, problems, where(len(stack) - 1))
         parent.size += child.size
         if parent.size > MAX_NODES:
             raise YamlProblem(f"more than {MAX_NODES} values (after expanding aliases); "
@@ -233,7 +243,7 @@ def _build(loader: ProtocolLoader, problems: list[YamlProblem]) -> Node | None:
             attach(target)
             continue
         if isinstance(ev, yaml.ScalarEvent):
-            node = _scalar(loader, ev, problems)
+            node = _scalar(loader, ev, problems, where(len(stack)))
             if ev.anchor:
                 anchors[ev.anchor] = node
             attach(node)
@@ -247,7 +257,7 @@ def _build(loader: ProtocolLoader, problems: list[YamlProblem]) -> Node | None:
             std = SEQ if kind == "seq" else MAP
             if ev.tag not in (None, "!", std):
                 problems.append(YamlProblem(f"YAML tag {_shown(ev.tag)!r} is not allowed; use plain lists and mappings",
-                                            line, col))
+                                            line, col, where(len(stack))))
             node = Node(kind, line, col)
             if ev.anchor:
                 anchors[ev.anchor] = None
@@ -262,7 +272,7 @@ def _build(loader: ProtocolLoader, problems: list[YamlProblem]) -> Node | None:
     return root
 
 
-def _add_entry(parent: Node, key: Node, value: Node, problems: list[YamlProblem]) -> None:
+def _add_entry(parent: Node, key: Node, value: Node, problems: list[YamlProblem], path: tuple[Any, ...]) -> None:
     if key.kind != "scalar":
         problems.append(YamlProblem("a mapping key must be a plain name, not a list or mapping",
                                     key.line, key.column))
@@ -286,6 +296,6 @@ def _add_entry(parent: Node, key: Node, value: Node, problems: list[YamlProblem]
         first = parent.entries[name][0]
         problems.append(YamlProblem(f"duplicate key {name!r} (first set at line {first.line}); "
                                     "YAML would silently keep only the last one",
-                                    key.line, key.column))
+                                    key.line, key.column, path + (name,)))
     parent.merged_keys.discard(name)
     parent.entries[name] = (key, value)
