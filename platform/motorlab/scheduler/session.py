@@ -186,6 +186,7 @@ class SessionRunner:
             self.headless = os.environ.get("SDL_VIDEODRIVER") == "dummy"
             pacer = FramePacer(clock, cfg.frame_rate_hz)
             rig = Rig(clock, display, pacer, log, hub, view)
+            self._warm_up(rig, trials)
             hub.start()
             rig.log_line("info", "frame loop priority: " + prio)
             done = len(cfg.finished)
@@ -217,6 +218,28 @@ class SessionRunner:
                 if display is not None:
                     display.close()
         return SessionResult(cfg.out_path, cfg.part, results, rig.frames if rig else 0, rig.dropped if rig else 0, status)
+
+    def _warm_up(self, rig: Rig, trials: list[Any]) -> None:
+        """Exercise each target once before the clock matters: first calls may compile (numba) or load assets.
+
+        Measured: the first Death Star step took ~0.5 s, a burst of dropped frames in trial 1 otherwise.
+        """
+        seen: set[str] = set()
+        for spec in trials:
+            name = str(spec.target)
+            if name in seen:
+                continue
+            seen.add(name)
+            cls, tg = self._target(name)
+            a = time.perf_counter()
+            tg.reset({**defaults(getattr(cls, "parameters", ())), **dict(spec.target_params or {})}, int(spec.seed))
+            for k in (1, 2, 3):
+                tg.step(k / 60.0)
+            tg.shapes(1 / 60.0)
+            tg.hit_test(0.0, 0.0, 1 / 60.0)
+            tg.render(rig.display.surface, 3 / 60.0)
+            rig.display.clear()
+            rig.log_line("info", f"target {name!r} warmed up in {time.perf_counter() - a:.3f} s")
 
     def _trial(self, rig: Rig, spec: Any) -> TrialResult:
         name = str(spec.target)
