@@ -30,12 +30,16 @@ Generalised forces (paper Eq. 3 as printed, plus the spec's Coulomb term):
     Q1 = -b1 th1' - tau_c1 tanh(th1' / eps)
     Q2 = -(b1 + b2) th2' - tau_c2 tanh(th2' / eps),   eps = 0.01 rad/s
 
-Differences from the printed Eq. 14 (documented in plugins/deathstar/README.md):
-the printed version swaps P1 and P2 in the coupling terms, uses (b1 + b2) on
-th1 and b2 on th2 (Eq. 3 says the reverse), drops J_st from the th1 row's
-coupling denominator and misplaces one dL/dth term. Its velocity-product
-terms also do not reduce to the single P1 th2'^2 / P1 th1'^2 terms above,
-which follow from dP2/dth = +-P1.
+Differences from the printed Eq. 14 (full list, checked term by term in
+tests/deathstar/test_eq14_discrepancies.py; see plugins/deathstar/README.md):
+the inertial coupling uses P1 where it must be P2; the velocity-product
+terms read +P2 where they must be -P1; Eq. 13 gives dL/dth2 a +P2 th1' th2'
+term that must be -P1 th1' th2'; the damping of the two rows is swapped
+relative to Eq. 3 ((b1 + b2) on th1, b2 on th2); J_st is missing from the
+"1 - P1^2/(P0 P3)" factor of both rows and from the th2 row's coupling
+coefficient P1/(L1^2 P0); and the th2 row carries a stray "+ dL/dth1" term.
+With dL/dth1 and dL/dth2 expanded, the velocity products collapse to the
+single P1 th2'^2 and -P1 th1'^2 terms above.
 
 A plate's mass changes at its departure time (shot heard + delay). With a
 finite departure ramp the mass falls linearly; the departing mass leaves with
