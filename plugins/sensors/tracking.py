@@ -53,6 +53,16 @@ class AimTracker:
         self.meas_sd, self.accel_psd, self.v_sd = meas_sd, accel_psd, v_sd
         self.kf: KalmanFilter | None = None
         self.t: float | None = None
+        self._fq: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # camera frames repeat a few dt values
+
+    def _model(self, dt: float):
+        key = int(round(dt * 1e6))
+        fq = self._fq.get(key)
+        if fq is None:
+            if len(self._fq) > 64:
+                self._fq.clear()
+            fq = self._fq[key] = (transition(dt), process_noise(dt, self.accel_psd))
+        return fq
 
     def step(self, t_s: float, z=None, meas_sd: float | None = None) -> np.ndarray | None:
         """Advance to ``t_s``; update with ``z`` if given. Returns [x, y, vx, vy] or None before the first spot."""
@@ -64,7 +74,8 @@ class AimTracker:
             return self.kf.x[:, 0].copy()
         dt = t_s - self.t
         if dt > 0:
-            self.kf.predict(F=transition(dt), Q=process_noise(dt, self.accel_psd))
+            F, Q = self._model(dt)
+            self.kf.predict(F=F, Q=Q)
             self.t = t_s
         if z is not None:
             R = None if meas_sd is None else np.eye(2) * meas_sd**2
