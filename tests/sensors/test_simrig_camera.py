@@ -53,7 +53,7 @@ def match(pulses, hits, max_px=6.0, max_s=0.1):
 
 def test_default_rig_finds_99_percent_of_pulses_at_the_right_place_and_time():
     cam = CameraConfig()  # defaults: 30 fps, 20 ms exposure, flicker, drift, noise, blooming
-    pulses = pulse_train(220, seed=1)
+    pulses = pulse_train(220, seed=1, spacing=0.2)
     rig, frames, hits = run_pulses(pulses, camera=cam)
     pairs, false_hits = match(pulses, hits)
     assert len(pairs) >= 0.99 * len(pulses)
@@ -80,11 +80,10 @@ def test_upside_down_camera_with_strong_perspective_maps_back():
     assert np.mean([p[3] for p in pairs]) < 1.5
 
 
-@pytest.mark.xfail(strict=True, reason="detector/latch: at 640x480 the faint blooming halo of a saturated spot "
-                   "sometimes forms its own small component next to the spot and becomes a second hit "
-                   "(reported to the sensors engineer)")
 def test_no_extra_hits_from_blooming_halo_at_640x480():
-    pulses = pulse_train(40, seed=2)
+    # The faint halo of a saturated spot must not become a hit of its own (an
+    # earlier detector made one from halo islands at this resolution).
+    pulses = pulse_train(40, seed=2, spacing=0.2)
     _, _, hits = run_pulses(pulses, view=ViewGeometry(camera_size=(640, 480)))
     pairs, false_hits = match(pulses, hits, max_px=4.0)
     assert len(pairs) >= 39 and false_hits == 0

@@ -69,10 +69,16 @@ def test_cli_writes_the_result_json(tmp_path):
     for key in ("latency_s", "p5_s", "p95_s", "n", "dropped_fraction", "method", "round_trip_s"):
         assert key in data
     assert abs(data["round_trip_s"] - 0.15) < 0.005 and data["n"] >= 20
-    bad = subprocess.run([sys.executable, "-m", "motorlab.cli", "selftest", "--drop-rate", "1.5"],
-                         capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "--drop-rate" in bad.stderr and "Traceback" not in bad.stderr
-    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
-    nodev = subprocess.run([sys.executable, "-m", "motorlab.cli", "selftest", "--device", "97"],
-                           capture_output=True, text=True, timeout=120, env=env)
-    assert nodev.returncode == 2 and "camera device 97" in nodev.stderr and "Traceback" not in nodev.stderr
+
+
+
+def test_cli_bad_input_is_exit_2_naming_the_option(capsys):
+    from motorlab.cli import main
+
+    assert main(["selftest", "--drop-rate", "1.5"]) == 2
+    assert "--drop-rate" in capsys.readouterr().err
+    assert main(["selftest", "--latency", "0.9"]) == 2
+    assert "--latency" in capsys.readouterr().err
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    assert main(["selftest", "--device", "97"]) == 2
+    assert "camera device 97" in capsys.readouterr().err

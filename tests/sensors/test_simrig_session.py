@@ -150,8 +150,8 @@ def test_plugin_rejects_bad_settings_naming_the_field():
 
 
 def test_passes_the_core_sensor_conformance_check():
-    checks = pytest.importorskip("motorlab.checks")
-    check_sensor = getattr(checks, "check_sensor", None)
-    if check_sensor is None:
-        pytest.skip("motorlab.checks.check_sensor not available yet")
-    check_sensor(SimulatedRigSensor)
+    from motorlab.checks import check_sensor
+
+    rep = check_sensor(SimulatedRigSensor, settings={"upside_down": True, "drop_rate": 0.1})
+    assert not rep.warnings
+    assert any("last_frame_ns advances" in p for p in rep.passed)

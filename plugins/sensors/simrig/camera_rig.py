@@ -66,7 +66,7 @@ class RigStats:
 class CameraRig:
     def __init__(self, camera: CameraConfig, view: ViewGeometry, seed, t0_s: float,
                  latency_s: float, device_clock_offset_s: float = 1000.0,
-                 detector_config: dict | None = None, keep_images: bool = False):
+                 detector_config: dict | None = None, keep_images: bool = False, refine: bool = True):
         root = np.random.SeedSequence(seed)
         clock_seed, render_seed = root.spawn(2)
         self.camera_config = camera
@@ -74,8 +74,12 @@ class CameraRig:
         self.latency_s = latency_s
         self.camera = SyntheticCamera(camera, view, np.random.default_rng(render_seed))
         self.clock = FrameClock(camera, t0_s, np.random.default_rng(clock_seed))
+        if refine:
+            # The pipeline imports its Kalman smoother (filterpy, scipy) on the first
+            # multi-frame pulse; import it now so the camera thread never stalls on it.
+            import sensors.tracking  # noqa: F401
         self.pipeline = LaserPipeline(config=detector_config, homography=view.camera_to_projector(),
-                                      latency_s=latency_s, mask=view.projection_mask())
+                                      latency_s=latency_s, mask=view.projection_mask(), refine=refine)
         self.device_clock_offset_s = device_clock_offset_s  # the camera's own clock started earlier
         self.keep_images = keep_images
         self.stats = RigStats()
