@@ -29,6 +29,7 @@ class ScriptedHitSensor(Sensor):
         Param("frame_rate_hz", 120.0, "Hz", 1.0, 1000.0, doc="simulated camera frame rate (health.last_frame_ns)"),
         Param("stall_trials", [], "", 0, 1_000_000, kind="floats", doc="trial indices during whose motion the camera stalls"),
         Param("emit_frames", False, kind="bool", doc="also emit a 'frame' event per camera frame"),
+        Param("fail_trials", [], "", 0, 1_000_000, kind="floats", doc="trial indices in whose motion poll() raises once (a driver error)"),
     )
 
     def __init__(self) -> None:
@@ -46,6 +47,7 @@ class ScriptedHitSensor(Sensor):
         self._activator_seen_ns: int | None = None
         self._activator_done = False
         self._stalled = False
+        self._fail_pending = False
 
     def configure(self, settings: dict[str, Any], context: SensorContext) -> None:
         s = {p.name: p.default for p in self.settings}
@@ -71,6 +73,9 @@ class ScriptedHitSensor(Sensor):
             self._thread = None
 
     def poll(self) -> list[SensorEvent]:
+        if self._fail_pending:
+            self._fail_pending = False
+            raise RuntimeError("scripted driver error")
         with self._lock:
             out = list(self._events)
             self._events.clear()
@@ -86,6 +91,7 @@ class ScriptedHitSensor(Sensor):
             self._t0_ns = t0_ns
             self._pending = sorted(float(t) for t in self._s["hit_times_s"])
             self._stalled = trial_index in {int(x) for x in self._s["stall_trials"]}
+            self._fail_pending = trial_index in {int(x) for x in self._s["fail_trials"]}
 
     def end_trial(self) -> None:
         with self._lock:

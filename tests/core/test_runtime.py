@@ -153,5 +153,15 @@ def test_deadline_loop_keeps_the_rate_without_drift():
         p.wait(d)
         flips.append(clock.now_ns())
         p.flipped(d, flips[-1])
-    mean = (flips[-1] - flips[0]) / (len(flips) - 1)
-    assert abs(mean - p.period_ns) / p.period_ns < 0.01  # Clock.tick drifted 3-8 % here
+    iv = sorted(b - a for a, b in zip(flips, flips[1:]))
+    median = iv[len(iv) // 2]  # robust to the odd late frame on a loaded machine
+    assert abs(median - p.period_ns) / p.period_ns < 0.005  # Clock.tick drifted 3-8 % here
+
+
+def test_sensor_error_aborts_the_trial_and_the_session_goes_on(tmp_path, capsys, example_plugin, data_root):
+    _run(data_root / "swinging_fail.yaml", tmp_path, capsys)
+    s = salvage(tmp_path / "swing_fail" / "P01.mcap")
+    by = {(m["trial_index"], m["event"]): m for _, _, m in s.decoded("/trial")}
+    assert "failed in poll()" in by[(1, "aborted")]["reason"] and "scripted driver error" in by[(1, "aborted")]["reason"]
+    assert by[(0, "end")]["outcome"]["all_down"] and by[(2, "end")]["outcome"]["all_down"]
+    assert any("restarted" in m["message"] for _, _, m in s.decoded("/log"))

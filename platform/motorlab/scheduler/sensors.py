@@ -17,6 +17,14 @@ from ..logging.writer import SessionLog
 DEFAULT_STALL_S = 0.5  # + one poll interval stays well inside the 1 s abort budget
 
 
+class SensorFailure(Exception):
+    """A sensor plugin raised while polled; the running trial is aborted, the session goes on."""
+
+    def __init__(self, name: str, reason: str):
+        super().__init__(reason)
+        self.sensor = name
+
+
 @dataclass
 class _Entry:
     name: str
@@ -64,7 +72,11 @@ class SensorHub:
         out: list[tuple[str, SensorEvent]] = []
         now = self.clock.now_ns() if self.clock is not None else None
         for e in self.entries:
-            for ev in e.sensor.poll():
+            try:
+                events = e.sensor.poll()
+            except Exception as exc:
+                raise SensorFailure(e.name, f"sensor {e.name!r} failed in poll(): {type(exc).__name__}: {exc}") from exc
+            for ev in events:
                 self.log.write(
                     sensor_topic(e.name, ev.kind),
                     {

@@ -25,7 +25,7 @@ from ..display import Display, FramePacer, drop_realtime_priority, request_realt
 from ..logging import schemas
 from ..logging.writer import SessionLog
 from .rig import Rig, TargetView
-from .sensors import DEFAULT_STALL_S, SensorHub
+from .sensors import DEFAULT_STALL_S, SensorFailure, SensorHub
 from .trial import TrialResult, TrialRunner, _sensor_list
 
 NS = 1_000_000_000
@@ -247,12 +247,24 @@ class SessionRunner:
         params = {**defaults(getattr(cls, "parameters", ())), **dict(spec.target_params or {})}
         return TrialRunner(rig, target, spec, name, params).run()
 
+    def _poll_between_trials(self, rig: Rig) -> list[Any]:
+        """Poll outside a trial: a failing sensor is logged and restarted, never fatal."""
+        try:
+            return rig.hub.poll()
+        except SensorFailure as exc:
+            rig.log_line("error", f"{exc} (between trials); restarting it")
+            try:
+                rig.hub.restart(exc.sensor)
+            except Exception as exc2:
+                rig.log_line("error", f"restarting sensor {exc.sensor!r} failed: {type(exc2).__name__}: {exc2}")
+            return []
+
     def _blank(self, rig: Rig, seconds: float, trial_index: int | None) -> None:
         """Inter-trial interval: a blank screen, sensors still polled and logged."""
         end = rig.clock.now_ns() + int(seconds * NS)
 
         def prepare(deadline: int) -> None:
-            rig.hub.poll()
+            self._poll_between_trials(rig)
             rig.display.clear()
 
         while rig.pacer.next_deadline() < end:
@@ -273,7 +285,7 @@ class SessionRunner:
 
         def prepare(deadline: int) -> None:
             nonlocal advanced
-            if any(ev.kind == "hit" for _, ev in rig.hub.poll()) and wait_for_hit:
+            if any(ev.kind == "hit" for _, ev in self._poll_between_trials(rig)) and wait_for_hit:
                 advanced = True
             rig.display.clear()
             rig.display.text(text)

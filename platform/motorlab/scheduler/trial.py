@@ -16,6 +16,7 @@ from typing import Any
 from ..api import SensorEvent, Target
 from .hits import ACTIVATOR_ID, resolve_hit
 from .rig import Rig
+from .sensors import SensorFailure
 
 NS = 1_000_000_000
 
@@ -119,6 +120,9 @@ class TrialRunner:
             t0_ns = self._activator_and_delay()
             outcome = self._motion(t0_ns)
         except TrialAborted as exc:
+            return self._abort(str(exc))
+        except SensorFailure as exc:
+            self.stalled_sensor = exc.sensor  # restart it like a stalled one
             return self._abort(str(exc))
         finally:
             rig.view.set(None, "idle")
