@@ -103,8 +103,9 @@ def test_recoil_smear_gives_one_hit_nearer_its_start():
     assert np.mean(to_start < to_end) > 0.9
 
 
-@pytest.mark.xfail(strict=False, reason="detector/latch: a long (~35 camera px) recoil streak split over two "
-                   "exposures sometimes gives two hits (reported to the sensors engineer)")
+@pytest.mark.xfail(strict=False, reason="latch: a fast recoil smear (~35 camera px in 25 ms) split over two "
+                   "exposures reappears > radius_px (25 camera px) from where the first frame saw it, so it "
+                   "starts a second track and a second hit (reported to the sensors engineer)")
 def test_long_recoil_streak_gives_one_hit_at_its_start():
     pulses = pulse_train(30, seed=3, recoil=160.0)
     _, frames, hits = run_pulses(pulses)
