@@ -82,3 +82,30 @@ def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path, example_plugin, 
     assert dedup == planned
     # torn originals were kept beside their repaired files
     assert sum(p.name.endswith(".torn") for p in base.parent.iterdir()) == kills
+
+
+def test_ctrl_c_closes_a_valid_log_and_resume_finishes(tmp_path, example_plugin, platform_cmd, data_root):
+    proto = data_root / "swinging_resume.yaml"
+    protocol = load_protocol(proto)
+    plan = plan_session(protocol, "P01", ledger_path(protocol, tmp_path))
+    base = output_path(protocol, "P01", 1, tmp_path)
+    cmd = platform_cmd + ["run", str(proto), "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    give_up = time.monotonic() + 60
+    while not base.exists() and time.monotonic() < give_up:
+        time.sleep(0.02)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    s = salvage(base)
+    assert s.complete, "an interrupted session still closes its log properly"
+    session = [m for _, _, m in s.decoded("/session")]
+    assert session[-1]["event"] == "end" and session[-1]["reason"] == "interrupted"
+    done_before = set(finished_trials(s))
+    assert len(done_before) < len(plan.trials)
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    part2 = salvage(existing_parts(base)[-1][1])
+    assert set(finished_trials(part2)) == {t.index for t in plan.trials} - done_before
+    assert not any(p.name.endswith(".torn") for p in base.parent.iterdir()), "a complete log needs no repair"
