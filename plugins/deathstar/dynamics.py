@@ -395,59 +395,52 @@ def _plate_sums_c(t_stage, t_mid, dep, ramp, m_plate):
 
 
 @_njit
-def _deriv_c(x, sums, prm, out):
-    """dx/dt of one trial given its plate sums (P0, A, B)."""
-    Q1, Q2 = _viscous_c(x[1], x[3], prm[2], prm[3])
+def _f_c(x0, x1, x2, x3, P0, A, B, prm):
+    """dx/dt of one trial as a 4-tuple, given its plate sums (scalars stay in registers)."""
+    Q1, Q2 = _viscous_c(x1, x3, prm[2], prm[3])
     if prm[7] != 0.0 or prm[8] != 0.0:  # tanh is a third of the cost: skip it when unused
-        c1, c2 = _coulomb_c(x[1], x[3], prm[7], prm[8])
+        c1, c2 = _coulomb_c(x1, x3, prm[7], prm[8])
         Q1 += c1
         Q2 += c2
-    a1, a2 = _kernel_c(x[0], x[1], x[2], x[3], sums[0], sums[1], sums[2], Q1, Q2, prm[0], prm[1], prm[4], prm[5], prm[6], prm[9])
-    out[0] = x[1]
-    out[1] = a1
-    out[2] = x[3]
-    out[3] = a2
+    a1, a2 = _kernel_c(x0, x1, x2, x3, P0, A, B, Q1, Q2, prm[0], prm[1], prm[4], prm[5], prm[6], prm[9])
+    return x1, a1, x3, a2
 
 
 @_njit
-def _substep_c(x, t, h, dep, ramp, prm, method, x_new, k1, work):
-    """One integrator step of length h from (t, x) into x_new; k1 gets f(t, x).
+def _step_c(x0, x1, x2, x3, t, h, dep, ramp, prm, method):
+    """One integrator step of length h from (t, x): returns (x_new 4-tuple, f(t, x) 4-tuple).
 
     Masses of instant departures are decided at the step midpoint (a step
     that ends exactly on a departure uses the old mass), as in the numpy path;
     they are then constant over the step, so the plate sums are formed once.
     """
     t_mid = t + 0.5 * h
-    k2 = work[0]
-    k3 = work[1]
-    k4 = work[2]
-    xs = work[3]
-    s0 = _plate_sums_c(t, t_mid, dep, ramp, prm[10])
+    P0, A, B = _plate_sums_c(t, t_mid, dep, ramp, prm[10])
     if ramp > 0.0:
-        s_mid = _plate_sums_c(t_mid, t_mid, dep, ramp, prm[10])
-        s_end = _plate_sums_c(t + h, t_mid, dep, ramp, prm[10])
+        P0m, Am, Bm = _plate_sums_c(t_mid, t_mid, dep, ramp, prm[10])
+        P0e, Ae, Be = _plate_sums_c(t + h, t_mid, dep, ramp, prm[10])
     else:
-        s_mid = s0
-        s_end = s0
-    _deriv_c(x, s0, prm, k1)
+        P0m, Am, Bm = P0, A, B
+        P0e, Ae, Be = P0, A, B
+    k10, k11, k12, k13 = _f_c(x0, x1, x2, x3, P0, A, B, prm)
     if method == 0:
-        for i in range(4):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        _deriv_c(xs, s_mid, prm, k2)
-        for i in range(4):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        _deriv_c(xs, s_mid, prm, k3)
-        for i in range(4):
-            xs[i] = x[i] + h * k3[i]
-        _deriv_c(xs, s_end, prm, k4)
-        for i in range(4):
-            x_new[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        hh = 0.5 * h
+        k20, k21, k22, k23 = _f_c(x0 + hh * k10, x1 + hh * k11, x2 + hh * k12, x3 + hh * k13, P0m, Am, Bm, prm)
+        k30, k31, k32, k33 = _f_c(x0 + hh * k20, x1 + hh * k21, x2 + hh * k22, x3 + hh * k23, P0m, Am, Bm, prm)
+        k40, k41, k42, k43 = _f_c(x0 + h * k30, x1 + h * k31, x2 + h * k32, x3 + h * k33, P0e, Ae, Be, prm)
+        h6 = h / 6.0
+        n0 = x0 + h6 * (k10 + 2.0 * k20 + 2.0 * k30 + k40)
+        n1 = x1 + h6 * (k11 + 2.0 * k21 + 2.0 * k31 + k41)
+        n2 = x2 + h6 * (k12 + 2.0 * k22 + 2.0 * k32 + k42)
+        n3 = x3 + h6 * (k13 + 2.0 * k23 + 2.0 * k33 + k43)
     else:
-        for i in range(4):
-            xs[i] = x[i] + h * k1[i]
-        _deriv_c(xs, s_end, prm, k2)
-        for i in range(4):
-            x_new[i] = x[i] + 0.5 * h * (k1[i] + k2[i])
+        k20, k21, k22, k23 = _f_c(x0 + h * k10, x1 + h * k11, x2 + h * k12, x3 + h * k13, P0e, Ae, Be, prm)
+        hh = 0.5 * h
+        n0 = x0 + hh * (k10 + k20)
+        n1 = x1 + hh * (k11 + k21)
+        n2 = x2 + hh * (k12 + k22)
+        n3 = x3 + hh * (k13 + k23)
+    return (n0, n1, n2, n3), (k10, k11, k12, k13)
 
 
 @_njit
@@ -466,15 +459,11 @@ def _trial_c(t_out, dep, ramp, x0, prm, method, dt, out):
     ptr = 0
     while ptr < nb and bps[ptr] <= 0.0:
         ptr += 1
-    x = x0.copy()
-    x_new = np.empty(4)
-    k1 = np.empty(4)
-    f1 = np.empty(4)
-    work = np.empty((4, 4))
+    y0, y1, y2, y3 = x0[0], x0[1], x0[2], x0[3]
     m = t_out.size
     j = 0
     while j < m and t_out[j] <= 0.0:
-        out[j, :] = x
+        out[j, 0], out[j, 1], out[j, 2], out[j, 3] = y0, y1, y2, y3
         j += 1
     n_steps = int(math.ceil(t_out[m - 1] / dt - 1e-9))
     t = 0.0
@@ -486,33 +475,36 @@ def _trial_c(t_out, dep, ramp, x0, prm, method, dt, out):
             h = stop - t
             if not h > 0.0:
                 break
-            _substep_c(x, t, h, dep, ramp, prm, method, x_new, k1, work)
+            (n0, n1, n2, n3), (f00, f01, f02, f03) = _step_c(y0, y1, y2, y3, t, h, dep, ramp, prm, method)
             have_f1 = False
+            f10 = f11 = f12 = f13 = 0.0
             while j < m and t_out[j] <= stop + 1e-12:
                 if abs(stop - t_out[j]) <= 1e-12:
-                    out[j, :] = x_new
+                    out[j, 0], out[j, 1], out[j, 2], out[j, 3] = n0, n1, n2, n3
                 else:
                     if not have_f1:
-                        _deriv_c(x_new, _plate_sums_c(stop, t + 0.5 * h, dep, ramp, prm[10]), prm, f1)
+                        P0, A, B = _plate_sums_c(stop, t + 0.5 * h, dep, ramp, prm[10])
+                        f10, f11, f12, f13 = _f_c(n0, n1, n2, n3, P0, A, B, prm)
                         have_f1 = True
                     s = min(max((t_out[j] - t) / h, 0.0), 1.0)
                     h00 = 2 * s**3 - 3 * s**2 + 1
-                    h10 = s**3 - 2 * s**2 + s
+                    h10 = (s**3 - 2 * s**2 + s) * h
                     h01 = -2 * s**3 + 3 * s**2
-                    h11 = s**3 - s**2
-                    for i in range(4):
-                        out[j, i] = h00 * x[i] + h10 * h * k1[i] + h01 * x_new[i] + h11 * h * f1[i]
+                    h11 = (s**3 - s**2) * h
+                    out[j, 0] = h00 * y0 + h10 * f00 + h01 * n0 + h11 * f10
+                    out[j, 1] = h00 * y1 + h10 * f01 + h01 * n1 + h11 * f11
+                    out[j, 2] = h00 * y2 + h10 * f02 + h01 * n2 + h11 * f12
+                    out[j, 3] = h00 * y3 + h10 * f03 + h01 * n3 + h11 * f13
                 j += 1
-            x[:] = x_new
+            y0, y1, y2, y3 = n0, n1, n2, n3
             t = stop
             while ptr < nb and bps[ptr] <= t:
                 ptr += 1
             if t >= t_next:
                 break
-        for i in range(4):
-            if not math.isfinite(x[i]):
-                out[j:, :] = np.nan
-                return False
+        if not (math.isfinite(y0) and math.isfinite(y1) and math.isfinite(y2) and math.isfinite(y3)):
+            out[j:, :] = np.nan
+            return False
         if j >= m:
             break
     return True
@@ -531,9 +523,8 @@ def substep(x: np.ndarray, t: float, h: float, departures: np.ndarray, ramp: flo
     ``prm`` from :func:`param_vector`. Returns the new state; the step must not
     straddle a departure (split it there, as :func:`simulate` does).
     """
-    x_new = np.empty(4)
-    _substep_c(np.asarray(x, dtype=float), float(t), float(h), departures, float(ramp), prm, METHOD_CODES[method], x_new, np.empty(4), np.empty((4, 4)))
-    return x_new
+    new, _ = _step_c(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(t), float(h), departures, float(ramp), prm, METHOD_CODES[method])
+    return np.array(new)
 
 
 def simulate(
