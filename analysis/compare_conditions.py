@@ -44,7 +44,7 @@ if len(torn):
 
 # %%
 shots_all = shot_table(data)
-trials_all = trial_summary(data, shots=shots_all)
+trials_all = trial_summary(data)
 experimental = trials_all[~trials_all["practice"].astype(bool)] if "practice" in trials_all else trials_all
 shots = shots_all[shots_all.set_index(["session", "trial_index", "attempt"]).index.isin(
     experimental.set_index(["session", "trial_index", "attempt"]).index)]

@@ -71,7 +71,7 @@ else:
 
 # %%
 shots = shot_table(data)
-trials = trial_summary(data, shots=shots)
+trials = trial_summary(data)
 columns = ["trial_index", "block", "condition", "practice", "status", "n_shots", "n_hits", "n_misses",
            "plate_order", "first_shot_s", "total_time_s", "mean_split_s"]
 print(trials[[c for c in columns if c in trials.columns]].to_string(index=False))

@@ -52,7 +52,7 @@ def session_tables(data: SessionData, include_topics: bool = True) -> dict[str, 
     from .summary import aggregate, shot_table, trial_summary
 
     shots = shot_table(data)
-    trials = trial_summary(data, shots=shots)
+    trials = trial_summary(data)
     tables = {"sessions": data.sessions, "trials": trials, "shots": shots, "aggregates": aggregate(trials)}
     if include_topics:
         for topic in data.topics:

@@ -20,6 +20,7 @@ row per ``attempt``.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -33,22 +34,79 @@ LABEL_FIELDS = ["trial_key", "block", "block_index", "condition", "practice", "r
 DEFAULT_GROUPS = ("participant", "block", "condition")
 
 
-def _attempts(trials: pd.DataFrame) -> pd.DataFrame:
-    """Number each trial's attempts: a new attempt starts at every ``prepare``.
+@dataclass
+class Attempt:
+    """One run of a trial: its /trial events and the hits logged between its prepare and the next one."""
 
-    Parts of a resumed session restart the session clock, so order is (part, log time).
+    session: str
+    part: int
+    trial_index: int
+    attempt: int
+    events: list[dict] = field(default_factory=list)  # in log order
+    hits: list[dict] = field(default_factory=list)  # in t_ns order
+
+    def time_of(self, event: str) -> int | None:
+        """Session ns of the first ``event`` (its ``t_ns`` field, else its log time)."""
+        for e in self.events:
+            if e["event"] == event:
+                return _event_ns(e)
+        return None
+
+    def first(self, event: str) -> dict | None:
+        return next((e for e in self.events if e["event"] == event), None)
+
+    def label(self, name: str):
+        for e in self.events:
+            value = e.get(name)
+            if not _missing(value):
+                return value
+        return None
+
+
+def _missing(value) -> bool:
+    return value is None or (isinstance(value, float) and np.isnan(value))
+
+
+def _event_ns(event: dict) -> int:
+    t = event.get("t_ns")
+    return int(event["log_time_ns"] if _missing(t) else t)
+
+
+def attempts(data: SessionData) -> list[Attempt]:
+    """Every trial attempt of every log, in (session, part, log time) order.
+
+    A new attempt starts at every ``prepare``; parts of a resumed session
+    restart the session clock, so hits are matched within their own part.
     """
-    trials = trials.sort_values(["session", "part", "log_time_ns"], kind="stable").copy()
-    is_prepare = (trials["event"] == "prepare").astype(int)
-    trials["attempt"] = is_prepare.groupby([trials["session"], trials["trial_index"]]).cumsum().clip(lower=1)
-    return trials
-
-
-def _event_time_ns(trials: pd.DataFrame) -> pd.Series:
-    """Session ns of each trial event: its ``t_ns`` field, else its log time."""
-    if "t_ns" in trials.columns:
-        return trials["t_ns"].where(trials["t_ns"].notna(), trials["log_time_ns"]).astype("int64")
-    return trials["log_time_ns"].astype("int64")
+    trials = data[TRIAL]
+    if trials.empty or "event" not in trials.columns:
+        return []
+    trials = trials.sort_values(["session", "part", "log_time_ns"], kind="stable")
+    out: list[Attempt] = []
+    current: dict[tuple, Attempt] = {}
+    count: dict[tuple, int] = {}
+    for e in trials.to_dict("records"):
+        key = (e["session"], e["part"], int(e["trial_index"]))
+        if e["event"] == "prepare" or key not in current:
+            trial_key = (e["session"], int(e["trial_index"]))
+            count[trial_key] = count.get(trial_key, 0) + 1
+            current[key] = Attempt(e["session"], e["part"], int(e["trial_index"]), count[trial_key])
+            out.append(current[key])
+        current[key].events.append(e)
+    hits = data[HITS]
+    if hits.empty:
+        return out
+    by_key: dict[tuple, list[dict]] = {}
+    for h in hits.sort_values("t_ns", kind="stable").to_dict("records"):
+        by_key.setdefault((h["session"], h["part"], int(h["trial_index"])), []).append(h)
+    runs: dict[tuple, list[Attempt]] = {}
+    for a in out:
+        runs.setdefault((a.session, a.part, a.trial_index), []).append(a)
+    for key, these in runs.items():
+        starts = [min(_event_ns(e) for e in a.events) for a in these] + [None]
+        for a, start, stop in zip(these, starts, starts[1:]):
+            a.hits = [h for h in by_key.get(key, []) if h["t_ns"] >= start and (stop is None or h["t_ns"] < stop)]
+    return out
 
 
 def _plate_number(target_id) -> float:
@@ -60,160 +118,121 @@ def _plate_number(target_id) -> float:
     return np.nan
 
 
+def _has_phase(hits: list[dict]) -> bool:
+    return any(isinstance(h.get("phase"), str) for h in hits)
+
+
+def _motion_shots(a: Attempt) -> list[dict]:
+    if _has_phase(a.hits):
+        return [h for h in a.hits if h.get("phase") == "motion"]
+    # Logs without a phase field: shots are what came after the activator fell.
+    t_act = a.time_of("activator_hit")
+    return [h for h in a.hits if h.get("target_id") != "activator" and (t_act is None or h["t_ns"] > t_act)]
+
+
+def _activator_misses(a: Attempt) -> int:
+    if _has_phase(a.hits):
+        tries = [h for h in a.hits if h.get("phase") == "activator"]
+    else:
+        t_act = a.time_of("activator_hit")
+        tries = [h for h in a.hits if h.get("nearest_id") == "activator" and (t_act is None or h["t_ns"] <= t_act)]
+    return sum(1 for h in tries if not isinstance(h.get("target_id"), str))
+
+
+def _shot_rows(a: Attempt) -> list[dict]:
+    t_activator = a.time_of("activator_hit")
+    previous = t_activator
+    rows = []
+    for k, h in enumerate(_motion_shots(a), start=1):
+        t_ns = int(h["t_ns"])
+        target = h.get("target_id") if isinstance(h.get("target_id"), str) else None
+        rows.append({
+            "session": a.session, "participant": a.label("participant") or h.get("participant"),
+            "trial_index": a.trial_index, "attempt": a.attempt, "part": a.part, "shot": k, "t_ns": t_ns,
+            "t_trial": float(h["t_trial"]), "target_id": target, "plate": _plate_number(target), "hit": target is not None,
+            "split_s": (t_ns - previous) / NS_PER_S if previous is not None else np.nan,
+            "since_activator_s": (t_ns - t_activator) / NS_PER_S if t_activator is not None else np.nan,
+            "x": float(h["x"]), "y": float(h["y"]), "miss_distance_px": h.get("miss_distance_px", np.nan),
+            "nearest_id": h.get("nearest_id"), "condition": a.label("condition"), "block": a.label("block"),
+            "practice": a.label("practice"),
+        })
+        previous = t_ns
+    return rows
+
+
+SHOT_COLUMNS = TRIAL_KEYS + ["shot", "t_ns", "t_trial", "target_id", "plate", "hit", "split_s", "since_activator_s",
+                             "x", "y", "miss_distance_px", "nearest_id", "condition", "block", "practice"]
+
+
 def shot_table(data: SessionData) -> pd.DataFrame:
     """One row per shot of the motion phase, with its plate, split and time since the activator."""
-    trials, hits = data[TRIAL], data[HITS]
-    columns = TRIAL_KEYS + ["shot", "t_ns", "t_trial", "target_id", "plate", "hit", "split_s", "since_activator_s",
-                            "x", "y", "miss_distance_px", "nearest_id", "condition", "block", "practice"]
-    if trials.empty or "event" not in trials.columns or hits.empty:
-        return pd.DataFrame(columns=columns)
-    trials = _attempts(trials)
-    trials["_t_ns"] = _event_time_ns(trials)
-    rows = []
-    for (session, index, attempt), events in trials.groupby(["session", "trial_index", "attempt"], sort=False):
-        labels = _labels(events)
-        part = events["part"].iloc[0]
-        start_ns = int(events["_t_ns"].min())
-        t_activator = _first_time(events, "activator_hit")
-        later = trials[(trials["session"] == session) & (trials["part"] == part) & (trials["trial_index"] == index)
-                       & (trials["attempt"] > attempt)]
-        stop_ns = int(later["_t_ns"].min()) if not later.empty else None
-        mine = hits[(hits["session"] == session) & (hits["part"] == part) & (hits["trial_index"] == index)
-                    & (hits["t_ns"] >= start_ns)]
-        if stop_ns is not None:
-            mine = mine[mine["t_ns"] < stop_ns]
-        shots = _motion_shots(mine, t_activator).sort_values("t_ns", kind="stable")
-        previous = t_activator
-        for k, shot in enumerate(shots.itertuples(index=False), start=1):
-            t_ns = int(shot.t_ns)
-            rows.append({
-                "session": session, "participant": labels.get("participant", shot.participant),
-                "trial_index": int(index), "attempt": int(attempt), "part": part, "shot": k, "t_ns": t_ns,
-                "t_trial": float(shot.t_trial), "target_id": shot.target_id if isinstance(shot.target_id, str) else None,
-                "plate": _plate_number(shot.target_id), "hit": isinstance(shot.target_id, str),
-                "split_s": (t_ns - previous) / NS_PER_S if previous is not None else np.nan,
-                "since_activator_s": (t_ns - t_activator) / NS_PER_S if t_activator is not None else np.nan,
-                "x": float(shot.x), "y": float(shot.y), "miss_distance_px": getattr(shot, "miss_distance_px", np.nan),
-                "nearest_id": getattr(shot, "nearest_id", None), "condition": labels.get("condition"),
-                "block": labels.get("block"), "practice": labels.get("practice"),
-            })
-            previous = t_ns
-    return pd.DataFrame(rows, columns=columns)
+    rows = [r for a in attempts(data) for r in _shot_rows(a)]
+    return pd.DataFrame(rows, columns=SHOT_COLUMNS)
 
 
-def _motion_shots(hits: pd.DataFrame, t_activator: int | None) -> pd.DataFrame:
-    if "phase" in hits.columns and hits["phase"].notna().any():
-        return hits[hits["phase"] == "motion"]
-    # Logs without a phase field: shots are what came after the activator fell.
-    after = hits[hits["target_id"].ne("activator")]
-    return after[after["t_ns"] > t_activator] if t_activator is not None else after
-
-
-def _activator_misses(hits: pd.DataFrame) -> int:
-    if "phase" in hits.columns and hits["phase"].notna().any():
-        at = hits[hits["phase"] == "activator"]
-    else:
-        at = hits[hits["nearest_id"].eq("activator")] if "nearest_id" in hits.columns else hits.iloc[0:0]
-    return int(at["target_id"].isna().sum())
-
-
-def _first_time(events: pd.DataFrame, name: str) -> int | None:
-    rows = events[events["event"] == name]
-    return int(rows["_t_ns"].iloc[0]) if not rows.empty else None
-
-
-def _labels(events: pd.DataFrame) -> dict:
-    out = {}
-    for col in ["participant"] + LABEL_FIELDS:
-        if col in events.columns:
-            values = events[col].dropna()
-            if not values.empty:
-                out[col] = values.iloc[0]
-    return out
-
-
-def _params(events: pd.DataFrame) -> dict:
+def _params(a: Attempt) -> dict:
     """The prepare event's scalar parameters as ``param_<name>`` (target parameters unprefixed)."""
-    prepare = events[events["event"] == "prepare"]
-    if prepare.empty:
-        return {}
-    row = prepare.iloc[0]
+    prepare = a.first("prepare")
     out = {}
-    for col in prepare.columns:
+    for col, value in (prepare or {}).items():
         if not col.startswith("params_"):
             continue
-        if isinstance(row[col], (list, dict)):
+        if isinstance(value, (list, dict)):
             continue  # nested settings (e.g. the sensors') stay in the /trial table: one scalar per cell here
-        if pd.isna(row[col]):
+        if _missing(value):
             continue
         name = col[len("params_"):]
         name = name[len("target_params_"):] if name.startswith("target_params_") else name
-        out[f"param_{name}"] = row[col]
+        out[f"param_{name}"] = value
     return out
 
 
-def trial_summary(data: SessionData, shots: pd.DataFrame | None = None) -> pd.DataFrame:
+def _seconds(later: int | None, earlier: int | None) -> float:
+    return (later - earlier) / NS_PER_S if later is not None and earlier is not None else np.nan
+
+
+def trial_summary(data: SessionData) -> pd.DataFrame:
     """One row per trial (attempt): labels, parameters, activator, shots, splits, outcome."""
-    trials = data[TRIAL]
-    if trials.empty or "event" not in trials.columns:
-        return pd.DataFrame(columns=TRIAL_KEYS + LABEL_FIELDS + ["status"])
-    shots = shot_table(data) if shots is None else shots
-    trials = _attempts(trials)
-    trials["_t_ns"] = _event_time_ns(trials)
-    hits = data[HITS]
     rows = []
-    for (session, index, attempt), events in trials.groupby(["session", "trial_index", "attempt"], sort=False):
-        labels = _labels(events)
-        part = events["part"].iloc[0]
-        row: dict = {"session": session, "participant": labels.pop("participant", None),
-                     "trial_index": int(index), "attempt": int(attempt), "part": part, **labels, **_params(events)}
-        t_prepare = _first_time(events, "prepare")
-        t_activator = _first_time(events, "activator_hit")
-        t_motion = _first_time(events, "motion_start")
-        t_end = _first_time(events, "end")
-        t_abort = _first_time(events, "aborted")
+    runs = attempts(data)
+    outcome_columns = sorted({c for a in runs for e in a.events for c in e if c.startswith("outcome_")})
+    for a in runs:
+        row: dict = {"session": a.session, "participant": a.label("participant"), "trial_index": a.trial_index,
+                     "attempt": a.attempt, "part": a.part}
+        for name in LABEL_FIELDS:
+            row[name] = a.label(name)
+        row.update(_params(a))
+        t_prepare, t_activator = a.time_of("prepare"), a.time_of("activator_hit")
+        t_motion, t_end, t_abort = a.time_of("motion_start"), a.time_of("end"), a.time_of("aborted")
         row["t_prepare_s"] = t_prepare / NS_PER_S if t_prepare is not None else np.nan
         row["t_activator_s"] = t_activator / NS_PER_S if t_activator is not None else np.nan
-        row["activator_reaction_s"] = (t_activator - t_prepare) / NS_PER_S if None not in (t_activator, t_prepare) else np.nan
-        row["activator_delay_s"] = (t_motion - t_activator) / NS_PER_S if None not in (t_motion, t_activator) else np.nan
-        if not hits.empty:
-            mine = hits[(hits["session"] == session) & (hits["part"] == part) & (hits["trial_index"] == index)]
-            mine = mine[mine["t_ns"] >= (t_prepare if t_prepare is not None else 0)]
-            if t_activator is not None:
-                mine = mine[mine["t_ns"] <= t_activator]
-            row["activator_misses"] = _activator_misses(mine)
-        else:
-            row["activator_misses"] = 0
-        s = shots[(shots["session"] == session) & (shots["trial_index"] == index) & (shots["attempt"] == attempt)]
-        s = s.sort_values("shot")
+        row["activator_reaction_s"] = _seconds(t_activator, t_prepare)
+        row["activator_delay_s"] = _seconds(t_motion, t_activator)
+        row["activator_misses"] = _activator_misses(a)
+        s = _shot_rows(a)
         row["n_shots"] = len(s)
-        row["n_hits"] = int(s["hit"].sum())
-        row["n_misses"] = int((~s["hit"].astype(bool)).sum())
-        row["plate_order"] = "-".join(str(int(p)) for p in s["plate"].dropna())
-        row["first_shot_s"] = float(s["since_activator_s"].iloc[0]) if len(s) else np.nan
-        row["total_time_s"] = float(s["since_activator_s"].iloc[-1]) if len(s) else np.nan
-        row["mean_split_s"] = float(s["split_s"].mean()) if len(s) else np.nan
-        for shot in s.itertuples(index=False):
-            k = int(shot.shot)
-            row[f"shot{k}_t"] = shot.t_trial
-            row[f"shot{k}_target"] = shot.target_id if isinstance(shot.target_id, str) else "miss"
-            row[f"shot{k}_split_s"] = shot.split_s
-        end_time = t_end if t_end is not None else t_abort
-        row["duration_s"] = (end_time - t_motion) / NS_PER_S if None not in (end_time, t_motion) else np.nan
-        if t_end is not None:
-            row["status"] = "completed"
-        elif t_abort is not None:
-            row["status"] = "aborted"
-        else:
-            row["status"] = "incomplete"
-        end = events[events["event"] == "end"]
-        for col in [c for c in events.columns if c.startswith("outcome_")]:
-            row[col] = end[col].iloc[0] if not end.empty else np.nan
-        aborted = events[events["event"] == "aborted"]
-        row["abort_reason"] = aborted["reason"].iloc[0] if (not aborted.empty and "reason" in aborted.columns) else None
+        row["n_hits"] = sum(r["hit"] for r in s)
+        row["n_misses"] = len(s) - row["n_hits"]
+        row["plate_order"] = "-".join(str(int(r["plate"])) for r in s if not np.isnan(r["plate"]))
+        row["first_shot_s"] = s[0]["since_activator_s"] if s else np.nan
+        row["total_time_s"] = s[-1]["since_activator_s"] if s else np.nan
+        row["mean_split_s"] = float(np.mean([r["split_s"] for r in s])) if s else np.nan
+        for r in s:
+            k = r["shot"]
+            row[f"shot{k}_t"] = r["t_trial"]
+            row[f"shot{k}_target"] = r["target_id"] or "miss"
+            row[f"shot{k}_split_s"] = r["split_s"]
+        row["duration_s"] = _seconds(t_end if t_end is not None else t_abort, t_motion)
+        row["status"] = "completed" if t_end is not None else "aborted" if t_abort is not None else "incomplete"
+        aborted = a.first("aborted")
+        row["abort_reason"] = aborted.get("reason") if aborted else None
+        end = a.first("end") or {}
+        for col in outcome_columns:
+            row[col] = end.get(col, np.nan)
         rows.append(row)
-    table = pd.DataFrame(rows)
-    return _order_shot_columns(table)
+    if not rows:
+        return pd.DataFrame(columns=TRIAL_KEYS + LABEL_FIELDS + ["status"])
+    return _order_shot_columns(pd.DataFrame(rows))
 
 
 def _order_shot_columns(table: pd.DataFrame) -> pd.DataFrame:

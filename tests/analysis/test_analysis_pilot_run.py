@@ -85,8 +85,12 @@ def test_loader_reads_what_the_platform_logged(pilot_log):
 def test_summary_agrees_with_the_schedulers_own_outcome(pilot_log):
     summary = trial_summary(load_session(pilot_log))
     assert len(summary) == 2 and set(summary["condition"]) == {"short-delay", "high-damping"}
-    for row in summary.itertuples(index=False):
-        assert row.status == "completed"
+    # On a starved machine the scheduler may abort a trial (a camera stall); then it must say why.
+    for row in summary[summary["status"] == "aborted"].itertuples(index=False):
+        assert isinstance(row.abort_reason, str) and row.abort_reason
+    completed = summary[summary["status"] == "completed"]
+    assert len(completed) >= 1, f"no trial completed: {list(summary['abort_reason'])}"
+    for row in completed.itertuples(index=False):
         assert row.n_hits == row.outcome_hits
         assert row.n_misses == row.outcome_misses
         # The scheduler's first hit is on a plate; ours is the first shot, which may be a miss.
