@@ -71,7 +71,7 @@ class SimulatedRigSensor(Sensor):
         now = ctx.clock.now_ns()
         self._rig = RigSession(self._settings, ctx.target_view, projector_size=tuple(ctx.projector_size),
                                seed=int(ctx.seed), t_start_ns=now)
-        self._rig._emit(SensorEvent("status", now, self._rig.describe(), t_arrival_ns=now))
+        self._rig.emit(SensorEvent("status", now, self._rig.describe(), t_arrival_ns=now))
         self._error = ""
         self._stop.clear()
         self._thread = threading.Thread(target=self._camera_loop, name="simulated_rig camera", daemon=True)
@@ -97,7 +97,7 @@ class SimulatedRigSensor(Sensor):
         except Exception as exc:  # report, never die silently: health() turns not ok
             self._error = f"{type(exc).__name__}: {exc}"
             now = clock.now_ns()
-            rig._emit(SensorEvent("status", now, {"status": "error", "reason": self._error,
+            rig.emit(SensorEvent("status", now, {"status": "error", "reason": self._error,
                                                   "traceback": traceback.format_exc(limit=5)}, t_arrival_ns=now))
 
     # -- host side ------------------------------------------------------------

@@ -155,3 +155,36 @@ def test_passes_the_core_sensor_conformance_check():
     rep = check_sensor(SimulatedRigSensor, settings={"upside_down": True, "drop_rate": 0.1})
     assert not rep.warnings
     assert any("last_frame_ns advances" in p for p in rep.passed)
+
+
+def test_same_seed_same_run_other_seed_other_run():
+    def run(seed):
+        _, recs = run_trials({"drop_rate": 0.05}, n_trials=1, seed=seed)
+        return [(e.kind, e.t_ns, round(e.data["x"], 6), round(e.data["y"], 6))
+                for r in recs for e in r.events if e.kind in ("truth", "hit")]
+
+    a, b, c = run(21), run(21), run(22)
+    assert a == b and len(a) >= 12
+    assert a != c
+
+
+def test_a_camera_thread_failure_shows_in_health_and_status(monkeypatch):
+    clock = SessionClock()
+    ctx = SensorContext(clock=clock, target_view=lambda t=None: [])
+    sensor = SimulatedRigSensor()
+    sensor.configure({}, ctx)
+    sensor.start()
+    try:
+        def broken(now_ns):
+            raise RuntimeError("synthetic failure")
+
+        monkeypatch.setattr(sensor._rig, "on_camera", broken)
+        t_end = time.perf_counter() + 2.0
+        while sensor.health().ok and time.perf_counter() < t_end:
+            time.sleep(0.02)
+        health = sensor.health()
+        events = sensor.poll()
+    finally:
+        sensor.stop()
+    assert not health.ok and "synthetic failure" in health.reason
+    assert any(e.kind == "status" and e.data.get("status") == "error" for e in events)

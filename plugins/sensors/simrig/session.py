@@ -183,7 +183,7 @@ class RigSession:
             if act and math.hypot(p.x - act[0].x, p.y - act[0].y) <= act[0].radius:
                 self._activator_done = True
         self._all_pulses += 1
-        self._emit(SensorEvent("truth", t_on_ns, {
+        self.emit(SensorEvent("truth", t_on_ns, {
             "pulse": self._all_pulses - 1, "trial_index": self._trial_index,
             "t_true_ns": t_on_ns,
             # the target time whose image the shooter aimed at (hits are scored against it)
@@ -205,11 +205,11 @@ class RigSession:
             status = det.status if det.status != "suppressed" else "suppressed: " + det.reason
             if status != self._last_status:
                 self._last_status = status
-                self._emit(SensorEvent("status", arrival, {"status": det.status, "reason": det.reason,
+                self.emit(SensorEvent("status", arrival, {"status": det.status, "reason": det.reason,
                                                           "frame_index": pf.frame.index},
                                        t_device_ns=pf.frame.t_device_ns, t_arrival_ns=arrival))
             for h in pf.hits:
-                self._emit(SensorEvent("hit", int(h.t_onset_ns), {
+                self.emit(SensorEvent("hit", int(h.t_onset_ns), {
                     "x": float(h.x), "y": float(h.y), "uncertainty_px": float(h.uncertainty_px),
                     "t_uncertainty_s": float(h.t_uncertainty_s), "n_frames": int(h.n_frames),
                     "onset_frame": int(h.onset_index), "x_cam": h.x_cam, "y_cam": h.y_cam,
@@ -220,7 +220,7 @@ class RigSession:
             if arrival - self._last_stats_ns >= self.settings["frame_stats_s"] * NS:
                 self._last_stats_ns = arrival
                 st = self.camera.stats
-                self._emit(SensorEvent("frame", arrival, {
+                self.emit(SensorEvent("frame", arrival, {
                     "frame_index": pf.frame.index, "exposed": st.exposed, "delivered": st.delivered,
                     "dropped": st.dropped, "dropped_fraction": st.dropped / max(st.exposed, 1),
                     "hits": st.hits, "suppressed": st.suppressed, "mean_level": st.level_sum / max(st.delivered, 1),
@@ -228,7 +228,7 @@ class RigSession:
                 }, t_device_ns=pf.frame.t_device_ns, t_arrival_ns=arrival))
 
     # -- events --------------------------------------------------------------
-    def _emit(self, ev: SensorEvent) -> None:
+    def emit(self, ev: SensorEvent) -> None:
         with self._lock:
             self._events.append(ev)
 
