@@ -9,7 +9,6 @@ with known truth and tracks it.
 
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from deathstar.dynamics import ALPHA, N_PLATES, StarParams, departure_times, positions, simulate_events
+from deathstar.dynamics import N_PLATES, StarParams, departure_times, positions, simulate_events
 
 from . import paint
 from .media import VideoWriter
@@ -124,7 +124,7 @@ class Hull:
 class _Scene:
     """World (metres, pivot at origin, y up) -> pixels, with camera shake per time."""
 
-    def __init__(self, s: RenderSettings, params: StarParams, extent, anchors, shot_taus, rng):
+    def __init__(self, s: RenderSettings, extent, anchors, shot_taus, rng):
         self.s = s
         (x0, x1), (y0, y1) = extent
         self.scale = min(s.width / (x1 - x0), s.height / (y1 - y0))
@@ -274,7 +274,7 @@ def render_trial(
     ys_all = np.concatenate([ys_, yp_.ravel(), [a[1] for a in anchors], [0.3]])
     pad = 0.3
     extent = ((xs_all.min() - pad, xs_all.max() + pad), (min(ys_all.min(), ground_y) - pad, ys_all.max() + pad))
-    scene = _Scene(s, params, extent, anchors, shot_taus, rng)
+    scene = _Scene(s, extent, anchors, shot_taus, rng)
 
     # Occluders.
     puffs: list[Puff] = []
