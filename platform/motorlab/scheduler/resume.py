@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,7 +57,14 @@ def repair_in_place(path: Path) -> RecoverySummary | None:
     tmp = path.with_name(path.name + ".recovering")
     write_salvage(s, tmp)
     backup = path.with_name(path.name + ".torn")
-    os.replace(path, backup)
+    # Keep the torn bytes under a second name first (a hard link: instant), then swap the repaired
+    # file in atomically: a crash at any point leaves the session's part file in place.
+    if backup.exists():
+        backup.unlink()
+    try:
+        os.link(path, backup)
+    except OSError:
+        shutil.copy2(path, backup)
     os.replace(tmp, path)
     return summarise(s, str(path))
 
