@@ -212,3 +212,19 @@ def test_recover_refuses_missing_file_and_same_output(tmp_path, capsys):
     SessionLog(p).close()
     assert cli_main(["recover", str(p), "-o", str(p)]) == 2
     assert "must differ" in capsys.readouterr().err
+
+
+def test_architecture_table_lists_every_topic_schema_and_field():
+    """docs/ARCHITECTURE.md is what the analysis layer reads: keep it in sync with schemas.py."""
+    from pathlib import Path
+
+    from motorlab.logging.schemas import TOPICS
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "ARCHITECTURE.md").read_text()
+    rows = {line.split("|")[1].strip().strip("`"): line for line in doc.splitlines() if line.startswith("| `/")}
+    for topic, name in {**TOPICS, "/sensor/<name>/<kind>": "motorlab.SensorEvent"}.items():
+        assert topic in rows, f"{topic} missing from docs/ARCHITECTURE.md"
+        row = rows[topic]
+        assert f"`{name}`" in row
+        for field in SCHEMAS[name]["properties"]:
+            assert field in row, f"{topic}: field {field!r} not documented"
