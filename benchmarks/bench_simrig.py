@@ -25,6 +25,7 @@ import numpy as np  # noqa: E402
 from sensors.simrig.camera_model import CameraConfig, SyntheticCamera  # noqa: E402
 from sensors.simrig.geometry import ViewGeometry  # noqa: E402
 from sensors.simrig.offline import run_trials  # noqa: E402
+import sensors.tracking  # noqa: E402,F401  (imported here so its one-off import cost is not timed)
 
 
 def bench_resolution(resolution: str, seconds: float, fps: float) -> dict[str, float]:
