@@ -82,22 +82,24 @@ def test_dark_blob_and_pulse_next_to_it():
     assert np.hypot(hits[0].x - 600, hits[0].y - 80) < 0.5
 
 
-@pytest.mark.parametrize("amplitude", [40.0, 120.0, 400.0, 2000.0])  # the last two saturate (255) and bloom
+@pytest.mark.parametrize("amplitude", [6 * NOISE, 40.0, 120.0, 400.0, 2000.0])  # from 6 sigma; the last two saturate and bloom
 def test_centre_error_below_quarter_pixel(amplitude):
     rng = np.random.default_rng(int(amplitude))
     scene = SpotScene(noise_sd=NOISE, seed=2)
     det = SpotDetector()
     i = warm(det, scene)
-    errs, sds, saturated = [], [], 0
+    errs, sds, saturated, n_truth = [], [], 0, 0
     for i in range(i, i + 40):
         truth = [(rng.uniform(30 + c * 150, 130 + c * 150), rng.uniform(30, 450), amplitude, rng.uniform(1.0, 1.8)) for c in range(4)]
         spots = det.process(frame(scene.frame(i, truth), i))
-        assert len(spots) == 4
+        n_truth += 4
+        assert len(spots) == 4 or (amplitude < 20 and len(spots) >= 2)  # a narrow 6-sigma spot can be missed
         for s in spots:
             errs.append(min(np.hypot(s.x - x, s.y - y) for x, y, _, _ in truth))
             sds.append(s.position_sd_px)
             saturated += s.saturated
     assert np.mean(errs) <= 0.25
+    assert len(errs) >= 0.95 * n_truth
     if amplitude >= 400:
         assert saturated == len(errs)  # the test really covers saturated spots
     # the reported uncertainty is honest: mean radial error ~ 1.25 x per-axis sd, within a factor 3
