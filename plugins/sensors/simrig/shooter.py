@@ -138,7 +138,6 @@ class SyntheticShooter:
         self._swing = _Swing(-math.inf, 1.0, aim, aim)
         self._plan: _Plan | None = None
         self._n = 0
-        self._t_last = t_s
 
     def aim_at(self, t: float) -> tuple[float, float]:
         """Where the gun points at time ``t`` (projector px)."""
