@@ -50,6 +50,7 @@ the ramp's zero-length limit, and keeps velocities continuous).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, fields, replace
 from typing import Any, Iterable, Mapping
 
@@ -208,8 +209,8 @@ def _accel_kernel(th1, w1, th2, w2, P0, A, B, Q1, Q2, L1, L2, m_st, J_st, g, arm
     M22 = L2 * L2 * (P3 + arm_mass / 3.0)
     r1 = Q1 + g * L1 * P4 + L1L2 * P1 * w2 * w2
     r2 = Q2 + g * L2 * c2 * (P3 + arm_mass / 2.0) - L1L2 * P1 * w1 * w1
-    det = M11 * M22 - M12 * M12
-    return (M22 * r1 - M12 * r2) / det, (M11 * r2 - M12 * r1) / det
+    inv_det = 1.0 / (M11 * M22 - M12 * M12)
+    return (M22 * r1 - M12 * r2) * inv_det, (M11 * r2 - M12 * r1) * inv_det
 
 
 def accelerations(x: np.ndarray, masses: np.ndarray, p: StarParams) -> tuple[np.ndarray, np.ndarray]:
@@ -516,6 +517,18 @@ def _batch_c(t_out, deps, ramps, x0, prms, method, dt, out, ok):
         ok[n] = _trial_c(t_out, deps[n], ramps[n], x0[n], prms[n], method, dt, out[n])
 
 
+@_njit
+def _batch_serial_c(t_out, deps, ramps, x0, prms, method, dt, out, ok):
+    for n in range(deps.shape[0]):
+        ok[n] = _trial_c(t_out, deps[n], ramps[n], x0[n], prms[n], method, dt, out[n])
+
+
+# numba's default (workqueue) thread pool must not be entered from two threads at
+# once; the host, sensors and analysis may all simulate, so parallel calls queue here.
+_PARALLEL_LOCK = threading.Lock()
+_PARALLEL_MIN_TRIALS = 4  # below this, starting the thread pool costs more than it saves
+
+
 def substep(x: np.ndarray, t: float, h: float, departures: np.ndarray, ramp: float, prm: np.ndarray, method: str = "rk4") -> np.ndarray:
     """One compiled integrator step of a single trial (the real-time fast path).
 
@@ -647,7 +660,12 @@ def _simulate_compiled(t_out, schedule, p, x, method_code, dt, on_diverge):
     ok = np.ones(n, dtype=np.bool_)
     deps = np.ascontiguousarray(schedule.departures, dtype=float)
     ramps = np.ascontiguousarray(np.broadcast_to(schedule.ramp, (n,)), dtype=float)
-    _batch_c(t_out, deps, ramps, np.ascontiguousarray(x), np.ascontiguousarray(param_vector(p)), method_code, dt, out, ok)
+    args = (t_out, deps, ramps, np.ascontiguousarray(x), np.ascontiguousarray(param_vector(p)), method_code, dt, out, ok)
+    if n < _PARALLEL_MIN_TRIALS:
+        _batch_serial_c(*args)
+    else:
+        with _PARALLEL_LOCK:
+            _batch_c(*args)
     if not ok.all() and on_diverge == "raise":
         raise Diverged(
             f"state became non-finite (trial(s) {np.flatnonzero(~ok)[:5].tolist()}); "
