@@ -19,6 +19,8 @@ still shows them inline.
 
 from __future__ import annotations
 
+import re
+
 import matplotlib
 import numpy as np
 import pandas as pd
@@ -74,22 +76,30 @@ def _title(data: SessionData, session: str, trial_index: int) -> str:
     return ", ".join(bits)
 
 
-def plot_angles(data: SessionData, session: str | None = None, trial_index: int | None = None) -> Figure:
-    """Star angle theta1 and hinge angle theta2 against trial time, shots as circles (Figs. 5-7).
+def angle_columns(state: pd.DataFrame) -> list[str]:
+    """The target's angle state variables: ``theta``, ``theta1``, ``theta2``, ... (Death Star: star, hinge)."""
+    return sorted(c for c in state.columns if re.fullmatch(r"theta\d*", c))
 
-    Lines are labelled ``theta1``/``theta2``; the shot markers ``theta1 shots``/``theta2 shots``
+
+def plot_angles(data: SessionData, session: str | None = None, trial_index: int | None = None) -> Figure:
+    """The target's angles (Death Star: star theta1, hinge theta2) against trial time, shots as
+    circles (Figs. 5-7).
+
+    Lines are labelled with the state variable (``theta1``); the shot markers (``theta1 shots``)
     sit on the logged curves at the shots' trial times (linear interpolation between steps).
     """
     session, trial_index = pick_trial(data, session, trial_index)
     state = _trial_rows(data[STATE], session, trial_index)
+    names = angle_columns(state)
+    if not names:
+        raise BadInput(f"the target state has no angle variables (theta, theta1, ...) to plot; "
+                       f"it has: {', '.join(c for c in state.columns if c not in ('session', 'participant', 'part'))}")
     shots = shot_table(data)
     shots = _trial_rows(shots, session, trial_index)
     fig = Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
     t = state["t_trial"].to_numpy(float)
-    for name, colour in (("theta1", "tab:blue"), ("theta2", "tab:orange")):
-        if name not in state.columns:
-            continue
+    for name, colour in zip(names, PLATE_COLOURS):
         y = state[name].to_numpy(float)
         ax.plot(t, y, color=colour, label=name)
         ts = shots["t_trial"].to_numpy(float)
@@ -114,7 +124,7 @@ def plot_plate_trajectories(data: SessionData, session: str | None = None, trial
     shots = _trial_rows(shots, session, trial_index)
     fig = Figure(figsize=(11, 5), layout="constrained")
     (ax_xy, ax_t) = fig.subplots(1, 2)
-    plate_ids = sorted((i for i in shapes["id"].unique() if str(i).startswith("plate")), key=_plate_key)
+    plate_ids = sorted((i for i in shapes["id"].unique() if i != "activator"), key=_plate_key)
     for n, pid in enumerate(plate_ids):
         track = shapes[(shapes["id"] == pid) & (shapes["active"].astype(bool))]
         colour = PLATE_COLOURS[n % len(PLATE_COLOURS)]

@@ -48,7 +48,8 @@ def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool 
         for session in dict.fromkeys(data.state["session"]):
             sid, trial = figures.pick_trial(data, session)
             stem = f"{_safe(sid)}_trial{trial}"
-            png(f"angles_{stem}", figures.plot_angles(data, sid, trial))
+            if figures.angle_columns(data.state):
+                png(f"angles_{stem}", figures.plot_angles(data, sid, trial))
             if not data.shapes.empty:
                 png(f"plates_{stem}", figures.plot_plate_trajectories(data, sid, trial))
     if not data.shapes.empty:

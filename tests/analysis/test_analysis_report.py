@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -46,3 +47,40 @@ def test_report_bad_input_exits_2_without_traceback(tmp_path, capsys):
     bogus.write_bytes(b"PK\x03\x04 not an mcap")
     assert main(["report", str(bogus), "-o", str(tmp_path / "r")]) == 2
     assert "not an MCAP" in capsys.readouterr().err
+
+
+def test_report_on_another_target_plugin(tmp_path):
+    """A one-plate pendulum target (state theta, omega; one shape 'plate'): nothing Death-Star specific is assumed."""
+    from motorlab.logging import SessionLog
+
+    from motorlab_analysis import figures, load_session
+
+    path = tmp_path / "swing.mcap"
+    ns = 1_000_000_000
+    with SessionLog(path) as log:
+        log.metadata("session", {"participant": "S1"})
+        base = {"trial_index": 0, "trial_key": "k0", "participant": "S1", "block": "b", "condition": "c"}
+        log.write("/trial", {**base, "event": "prepare", "t_ns": 0, "params": {"target_params": {"length_m": 1.0}}}, 0)
+        log.write("/trial", {**base, "event": "activator_hit", "t_ns": ns // 2}, ns // 2)
+        log.write("/trial", {**base, "event": "motion_start", "t_ns": ns}, ns)
+        thetas = [0.3 * np.cos(2 * np.pi * k / 100) for k in range(200)]
+        for k, th in enumerate(thetas):
+            t = k / 100
+            log.write("/target/state", {"trial_index": 0, "t": t, "state": {"theta": th, "omega": 0.0, "down": False}},
+                      ns + int(t * ns))
+            log.write("/target/shapes", {"trial_index": 0, "t": t, "shapes": [
+                {"id": "plate", "x": 500 + 100 * np.sin(th), "y": 300.0, "radius": 25.0, "active": True}]}, ns + int(t * ns))
+        log.write("/hits", {"trial_index": 0, "phase": "motion", "t_ns": ns + int(0.5 * ns), "t_trial": 0.5,
+                            "x": 500 + 100 * np.sin(thetas[50]) + 3, "y": 304.0, "target_id": "plate",
+                            "miss_distance_px": -20.0, "nearest_id": "plate", "sensor": "s", "latency_s": 0.0},
+                  ns + int(0.5 * ns))
+        log.write("/trial", {**base, "event": "end", "t_ns": 3 * ns, "outcome": {"end_reason": "all_down"}}, 3 * ns)
+    rc = main(["report", str(path), "-o", str(tmp_path / "r")])
+    assert rc == 0
+    trials = pd.read_csv(tmp_path / "r" / "trials.csv")
+    assert trials.loc[0, "total_time_s"] == pytest.approx(1.0) and trials.loc[0, "param_length_m"] == 1.0
+    ax = figures.plot_angles(load_session(path)).axes[0]
+    (line,) = [ln for ln in ax.lines if ln.get_label() == "theta"]
+    np.testing.assert_allclose(line.get_ydata(), thetas)
+    offsets = pd.read_csv(tmp_path / "r" / "shots.csv")
+    assert list(offsets["target_id"]) == ["plate"]
