@@ -93,3 +93,25 @@ def test_pulse_then_streak_in_next_frame_is_one_hit_at_the_pulse():
     hits, _ = run({20: [(p0[0], p0[1], 60.0, 1.3)]}, streaks={21: [(p0, (p0[0] + 35, p0[1] - 20), 50.0, 1.3)]})
     assert len(hits) == 1 and hits[0].n_frames == 2
     assert np.hypot(hits[0].x - p0[0], hits[0].y - p0[1]) < 0.5
+
+
+def test_refined_multi_frame_pulse_is_more_accurate_than_its_first_frame():
+    """LaserPipeline(refine=True): a 3-frame pulse's frames are Kalman-smoothed back to its onset."""
+    rng = np.random.default_rng(8)
+    scene = SpotScene(noise_sd=NOISE, seed=13)
+    plain, refined = LaserPipeline(), LaserPipeline(refine=True)
+    truth, e_plain, e_ref = {}, [], []
+    for i in range(14 + 4 * 25):
+        k = (i - 14) % 4
+        if i >= 14 and k == 0:
+            truth[i] = [(rng.uniform(40 + c * 150, 120 + c * 150), rng.uniform(40, 440), 16.0, 1.3) for c in range(4)]
+        onset = i - k if i >= 14 else None
+        spots = truth.get(onset, []) if k < 3 else []
+        f = Frame(scene.frame(i, spots), i, None, int(i * 1e9 / 30), 1 / 30)
+        for pipe, errs in ((plain, e_plain), (refined, e_ref)):
+            for h in pipe.process(f):
+                errs.append(min(np.hypot(h.x - x, h.y - y) for x, y, _, _ in truth[h.onset_index]))
+                if pipe is refined:
+                    assert h.n_frames == 3 and h.uncertainty_px < 0.2
+    assert len(e_ref) == len(e_plain) >= 95
+    assert np.mean(e_ref) < 0.8 * np.mean(e_plain)
