@@ -163,8 +163,5 @@ class Display:
         """Window events (keys, quit); keeps the OS from marking the window unresponsive."""
         return self._pg.event.get()
 
-    def key_pressed(self) -> bool:
-        return any(e.type == self._pg.KEYDOWN for e in self.pump())
-
     def close(self) -> None:
         self._pg.display.quit()

@@ -7,9 +7,13 @@ Here a chunk is closed and the OS buffer flushed at least every
 fsync), so a kill -9 loses at most ~``flush_interval_s`` and never a
 finished trial.
 
-Two modes with one interface: ``threaded=False`` serialises and writes in the
-caller's thread (the real-time loop); ``threaded=True`` hands messages to a
-writer thread. ``benchmarks/bench_logging.py`` measures both.
+Two modes with one interface: ``threaded=False`` (the default, used by the
+runtime) serialises and writes in the caller's thread; ``threaded=True``
+hands messages to a writer thread. Measured (benchmarks/bench_logging.py,
+bench_frame_loop.py --load [--threaded-log]): both cost ~0.7 % of a core at
+pilot load, but the writer thread competes for the GIL with the real-time
+frame loop and dropped more frames, so the main loop writes. fsync (trial
+ends) runs in a small helper thread since it blocks for milliseconds.
 """
 
 from __future__ import annotations
