@@ -14,7 +14,8 @@ laser simulator the camera sees the hit ~0.1 s late, which is about the
 physical shot-to-departure delay, so the departure is usually still in the
 future when the hit arrives. When it is not (a slow camera, a long queue),
 the plate leaves at ``max(t_hit + delay, now)``, with ``now`` the latest
-time shown, and the adjustment is logged (``late_departures`` keeps them).
+time shown, and the adjustment is logged at INFO on logger
+``deathstar.target`` (``late_departures`` keeps them).
 With ``activator: false`` the paper's own simulator is reproduced: the
 colored plate 4 is the activator, the host starts the trial on it, and it
 leaves the star at t = 0 (the measured-data convention).
@@ -183,7 +184,9 @@ class DeathStarTarget(Target):
         applied = self.live.schedule_departure(plate, wanted)
         if applied > wanted + 1e-12:
             self.late_departures.append({"plate": plate, "t_hit": t, "wanted": wanted, "applied": applied})
-            log.warning(
+            # INFO, not WARNING: with camera latency above the delay this is every hit (the simulated rig
+            # runs at ~0.2 s); the applied times are in state()["departures"] and late_departures.
+            log.info(
                 "deathstar: %s hit at t=%.4f s should leave at %.4f s, already past; it leaves now (t=%.4f s)",
                 target_id, t, wanted, applied,
             )

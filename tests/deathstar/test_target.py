@@ -99,7 +99,7 @@ def test_departure_in_the_past_is_applied_now_and_logged(caplog):
     tg = _target(shot_to_departure_s=0.1)
     tg.apply_hit("plate4", 0.0)
     _run_to(tg, 1.0)
-    with caplog.at_level("WARNING"):
+    with caplog.at_level("INFO", logger="deathstar.target"):
         tg.apply_hit("plate2", 0.7)  # heard 0.3 s late: 0.8 s is already shown
     assert tg.state()["departures"][1] == pytest.approx(1.0)
     assert tg.late_departures == [{"plate": 2, "t_hit": 0.7, "wanted": pytest.approx(0.8), "applied": 1.0}]
