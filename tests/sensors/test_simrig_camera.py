@@ -12,6 +12,7 @@ import pytest
 from sensors.simrig.camera_model import CameraConfig, SyntheticCamera
 from sensors.simrig.camera_rig import CameraRig, expected_latency_s
 from sensors.simrig.geometry import ViewGeometry, apply
+from sensors.simrig.session import build_configs, settings_defaults
 from sensors.simrig.shooter import Pulse
 
 NS = 1_000_000_000
@@ -52,9 +53,12 @@ def match(pulses, hits, max_px=6.0, max_s=0.1):
 
 
 def test_default_rig_finds_99_percent_of_pulses_at_the_right_place_and_time():
-    cam = CameraConfig()  # defaults: 30 fps, 20 ms exposure, flicker, drift, noise, blooming
-    pulses = pulse_train(220, seed=1, spacing=0.2)
-    rig, frames, hits = run_pulses(pulses, camera=cam)
+    # the plugin's default settings: 30 fps, 20 ms exposure, 1 % dropped frames, jitter,
+    # flicker, drift, noise, blooming, keystone
+    _, cam, view, _, _ = build_configs(settings_defaults(), (1280, 720))
+    assert cam.drop_rate > 0
+    pulses = pulse_train(300, seed=1, spacing=0.2)
+    rig, frames, hits = run_pulses(pulses, camera=cam, view=view)
     pairs, false_hits = match(pulses, hits)
     assert len(pairs) >= 0.99 * len(pulses)
     assert false_hits == 0
