@@ -163,3 +163,19 @@ def test_render_draws_plates_colored_plate_and_time():
     tg.render(surf, 0.5)
     c4 = {s.id: s for s in tg.shapes(0.5)}["plate4"]
     assert tuple(surf.get_at((round(c4.x), round(c4.y))))[:3] != (0xFF, 0x7A, 0x00)
+
+
+def test_history_interpolates_between_steps():
+    """Past queries between integrator steps: positions within 1e-3 px of the offline solution."""
+    tg = _target()
+    tg.apply_hit("plate4", 0.0)
+    tg.apply_hit("plate1", 0.3)
+    _run_to(tg, 2.0)
+    times = np.array([0.4013, 0.77777, 1.23456, 1.9999])  # none on the 1/240 s grid
+    dep = np.array([[0.4, np.inf, np.inf, 0.1, np.inf]])
+    ref = dynamics.simulate(times, dynamics.PlateSchedule(dep, np.zeros(1)), dynamics.StarParams(), dt=1 / 2400)[0]
+    for t, xr in zip(times, ref):
+        (_, _), (xp, yp) = dynamics.positions(xr[0], xr[2])
+        px, py = tg.to_px(xp, yp)
+        got = tg.shapes(float(t))[1:]
+        assert max(np.hypot(s.x - a, s.y - b) for s, a, b in zip(got, px, py)) < 1e-3
