@@ -102,3 +102,18 @@ def test_check_sensor_names_the_plugin_and_the_problem(cls, message):
     with pytest.raises(PluginCheckError) as exc:
         check_sensor(cls, seconds=0.6)
     assert repr(cls.name) in str(exc.value) and message in str(exc.value)
+
+
+def _installed_targets():
+    from motorlab import registry
+
+    return sorted(registry.available("target"))
+
+
+@pytest.mark.parametrize("name", _installed_targets())
+def test_every_installed_target_passes_check_target(name, example_plugin):
+    """Like dm_control's per-task tests: each registered target must honour the API the runtime relies on."""
+    from motorlab import registry
+
+    rep = check_target(registry.load("target", name), seconds=1.0)
+    assert rep.plugin == name and rep.passed
