@@ -2,10 +2,12 @@
 
 This is the one set of equations the whole project uses: the real-time
 target plugin, batch sweeps, `platform simulate` and the model-discrepancy
-fits of `platform diagnose` all call :func:`accelerations` through
-:func:`simulate`. Everything is vectorised over a leading "trial" axis of
-length N, so a single trial is just N = 1 and batch and single runs share
-every line of arithmetic.
+fits of `platform diagnose` all run the one kernel :func:`_accel_kernel`:
+on numpy arrays (:func:`accelerations`, the vectorised :func:`simulate`
+path) or compiled by numba on scalars (the default :func:`simulate` path,
+parallel over trials, and :func:`substep`, the real-time step). A single
+trial is just N = 1; batch and single runs, and both paths, agree to
+round-off.
 
 Coordinates (paper Fig. 2, shared/spec/measured-data.md): hinge pivot at the
 origin, x right, y up, alpha = 2 pi / 5,
