@@ -19,6 +19,7 @@ still shows them inline.
 
 from __future__ import annotations
 
+import io
 import re
 
 import matplotlib
@@ -210,3 +211,23 @@ def plot_split_distributions(shots: pd.DataFrame, by: str = "condition") -> Figu
 
 def save(fig: Figure, path) -> None:
     fig.savefig(path, dpi=110)
+
+
+def show(fig: Figure | None) -> None:
+    """Show a figure inline when running in a notebook; in a plain script, do nothing.
+
+    Bare Figures (no pyplot) get no inline display hook from IPython, so the
+    PNG is handed to IPython's display directly.
+    """
+    if fig is None:
+        return
+    try:
+        from IPython import get_ipython
+        from IPython.display import Image, display
+    except ImportError:
+        return
+    if get_ipython() is None:
+        return
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    display(Image(data=buffer.getvalue()))

@@ -1,7 +1,7 @@
 """Synthetic measured datasets with a chosen hidden effect, for tests and demos.
 
 Kept apart from the fitting path on purpose: trajectories come from scipy's
-DOP853 (rtol 1e-10) on :func:`deathstar.dynamics.derivative` with this
+DOP853 (rtol 1e-9) on :func:`deathstar.dynamics.derivative` with this
 module's own plate-mass schedule, not from ``dynamics.simulate``; the hidden
 effects are set here directly from the spec's definitions (not through the
 extension plugins); and the dataset goes to disk in the spec's format, to
@@ -87,7 +87,7 @@ def integrate_trial(departures: np.ndarray, ramp: float, params: dynamics.StarPa
         if b <= a:
             continue
         # A plate that leaves at exactly t = 0 is gone for the whole first segment: evaluate masses at the midpoint side.
-        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=1e-10, atol=1e-10, dense_output=True)
+        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=1e-9, atol=1e-9, dense_output=True)
         inside = (t_eval >= a) & (t_eval <= b)
         out[inside] = sol.sol(t_eval[inside]).T
         x = sol.y[:, -1]
@@ -117,6 +117,7 @@ def make_dataset(
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     names = []
+    outlier_rows: dict[str, list[int]] = {}
     n_frames = int(math.floor(duration_s * fps + 1e-9)) + 1
     t = np.arange(n_frames) / fps
     for k in range(n_trials):
@@ -134,9 +135,11 @@ def make_dataset(
         x = integrate_trial(departures, ramp, params, t)
         angles = x[:, [0, 2]] + rng.normal(0.0, noise_rad, size=(n_frames, 2))
         n_out = int(round(outlier_fraction * n_frames))
+        outlier_rows[name] = []
         if n_out:
             rows = rng.choice(n_frames, size=n_out, replace=False)
             angles[rows] += rng.choice([-1, 1], size=(n_out, 2)) * rng.uniform(0.15, 0.8, size=(n_out, 2))
+            outlier_rows[name] = sorted(int(r) for r in rows)
         n_gap = int(round(gap_fraction * n_frames))
         while n_gap > 0:
             length = int(min(n_gap, rng.integers(2, 9)))
@@ -153,4 +156,4 @@ def make_dataset(
                 fh.write(f"{th:.4f},{plate}\n")
     meta = {"fps": float(fps), "shot_to_departure_s": float(shot_to_departure_s), "parameters": nominal, "trials": names}
     (folder / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
-    return {"cause": cause, "values": values, "seed": seed, "fps": fps, "noise_rad": noise_rad}
+    return {"cause": cause, "values": values, "seed": seed, "fps": fps, "noise_rad": noise_rad, "outlier_rows": outlier_rows}

@@ -16,6 +16,7 @@ import numpy as np
 OUTLIER_K = 5.0
 MAD_TO_SIGMA = 1.4826
 WINDOW_S = 0.15  # local-fit window: short against the swing periods (>= ~1 s), long enough to average noise
+MIN_HALF_WINDOW = 6  # neighbours each side at low frame rates, so a cubic still has spare samples around a spike
 
 
 @dataclass
@@ -27,7 +28,8 @@ class NoiseEstimate:
 
 
 def _local_residuals(t: np.ndarray, y: np.ndarray, usable: np.ndarray, half: int) -> np.ndarray:
-    """Residual of each sample from a cubic fitted to its usable neighbours (itself excluded); NaN if < 5."""
+    """Standardised residual of each sample from a cubic fitted to its usable neighbours (itself
+    excluded): (y - fit) / sqrt(1 + var(fit)/sigma^2), exact for however many neighbours are left; NaN if < 6."""
     n = t.size
     offsets = np.arange(-half, half + 1)
     idx = np.arange(n)[:, None] + offsets[None, :]  # (n, W) window positions
@@ -41,51 +43,61 @@ def _local_residuals(t: np.ndarray, y: np.ndarray, usable: np.ndarray, half: int
     yy = np.where(w > 0, y[idx_c], 0.0)
     A = np.einsum("nw,nwi,nwj->nij", w, V, V)
     rhs = np.einsum("nw,nwi,nw->ni", w, V, yy)
-    ok = w.sum(axis=1) >= 5
+    ok = w.sum(axis=1) >= 6
     A[~ok] = np.eye(4)
     rhs[~ok] = 0.0
-    coef = np.linalg.solve(A + 1e-12 * np.eye(4), rhs[..., None])[..., 0]
-    out = y - coef[:, 0]  # the cubic's value at the sample's own time
+    e0 = np.zeros((n, 4, 1))
+    e0[:, 0, 0] = 1.0
+    sol = np.linalg.solve(A + 1e-12 * np.eye(4), np.concatenate([rhs[..., None], e0], axis=2))
+    fit_at_0, var_fit = sol[:, 0, 0], sol[:, 0, 1]  # the cubic's value at the sample's own time, its variance / sigma^2
+    out = (y - fit_at_0) / np.sqrt(1.0 + np.maximum(var_fit, 0.0))
     out[~ok | ~np.isfinite(y)] = np.nan
     return out
 
 
-def _leave_one_out_inflation(t: np.ndarray, half: int) -> float:
-    """Var(leave-one-out residual) / sigma^2 for a cubic on a symmetric, uniform window."""
-    dt = np.median(np.diff(t)) if t.size > 1 else 1.0
-    tt = np.concatenate([np.arange(-half, 0), np.arange(1, half + 1)]) * dt
-    A = np.vander(tt, 4)
-    e0 = np.linalg.pinv(A)[-1]  # weights of the fitted value at 0
-    return 1.0 + float(e0 @ e0)
+def _local_maxima(a: np.ndarray, half: int) -> np.ndarray:
+    """True where |a| is the largest finite value within +-half samples."""
+    n = a.size
+    idx = np.clip(np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :], 0, n - 1)
+    v = np.where(np.isfinite(a), np.abs(a), -1.0)
+    return np.isfinite(a) & (v >= v[idx].max(axis=1))
 
 
-def estimate(ts: list[np.ndarray], ys: list[np.ndarray], periods: tuple[float, ...], passes: int = 3) -> NoiseEstimate:
+def estimate(ts: list[np.ndarray], ys: list[np.ndarray], periods: tuple[float, ...], passes: int = 5) -> NoiseEstimate:
     """Noise sigma and usable-sample masks for trials with times ``ts[i]`` (M,) and outputs ``ys[i]`` (M, K).
 
     Repeated passes drop the flagged samples from their neighbours' local
     fits, so one spike does not drag the samples around it over the line.
     """
-    cols = []  # (trial, k, t, unwrapped column, finite mask, inflation, half window)
+    cols = []  # (trial, k, t, unwrapped column, finite mask, half window)
     n_finite = n_total = 0
     for i, (t, y) in enumerate(zip(ts, ys)):
         fps = 1.0 / float(np.median(np.diff(t)))
-        half = max(4, int(round(WINDOW_S * fps)))
+        half = max(MIN_HALF_WINDOW, int(round(WINDOW_S * fps)))
         fin = np.isfinite(y)
         n_finite += int(fin.sum())
         n_total += fin.size
-        infl = np.sqrt(_leave_one_out_inflation(t, half))
         for k in range(y.shape[1]):
             col = y[:, k].copy()
             if periods[k]:
                 col[fin[:, k]] = np.unwrap(col[fin[:, k]], period=periods[k])
-            cols.append((i, k, t, col, fin[:, k], infl, half))
+            cols.append((i, k, t, col, fin[:, k], half))
+    # A spike drags the local fits of its neighbours, so each pass flags only samples that are
+    # beyond the threshold AND the worst in their window; a flag is lifted once the sample,
+    # judged by clean neighbours, is within the threshold again.
     good = [c[4].copy() for c in cols]
     sigma = float("nan")
     for _ in range(passes):
-        res = [_local_residuals(t, col, g, half) / infl for (_, _, t, col, _, infl, half), g in zip(cols, good)]
+        res = [_local_residuals(t, col, g, half) for (_, _, t, col, _, half), g in zip(cols, good)]
         pooled = np.concatenate([r[g & np.isfinite(r)] for r, g in zip(res, good)])
         sigma = MAD_TO_SIGMA * float(np.median(np.abs(pooled - np.median(pooled)))) if pooled.size else float("nan")
-        good = [c[4] & ~(np.isfinite(r) & (np.abs(r) > OUTLIER_K * sigma)) for c, r in zip(cols, res)]
+        new_good = []
+        for (_, _, _, _, fin, half), r, g in zip(cols, res, good):
+            big = np.isfinite(r) & (np.abs(r) > OUTLIER_K * sigma)
+            still_bad = ~g & (big | ~np.isfinite(r))
+            new_bad = big & _local_maxima(np.where(g, r, np.nan), half)
+            new_good.append(fin & ~still_bad & ~new_bad)
+        good = new_good
     masks = [np.isfinite(y) for y in ys]
     for (i, k, *_), g in zip(cols, good):
         masks[i][:, k] = g
