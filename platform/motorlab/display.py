@@ -28,9 +28,11 @@ class FrameTime:
     t_flip_ns: int
     interval_ns: int | None
     dropped: bool
+    prepare_ns: int | None = None
 
     def as_message(self, trial_index: int | None) -> dict[str, Any]:
         return {
+            "prepare_ns": self.prepare_ns,
             "frame": self.frame,
             "t_flip_ns": self.t_flip_ns,
             "t_deadline_ns": self.t_deadline_ns,

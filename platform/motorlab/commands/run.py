@@ -47,6 +47,36 @@ def _calibration(protocol: Any) -> dict[str, Any] | None:
     return cal or None
 
 
+class _ProgressBar:
+    """A live bar on a terminal; plain progress lines otherwise (logs, CI, tests)."""
+
+    def __init__(self, console: Any, pid: str, total: int, done: int):
+        self.console, self.pid, self.total, self.done = console, pid, total, done
+        self._progress = None
+        self._task = None
+
+    def __enter__(self) -> "_ProgressBar":
+        if self.console.is_terminal:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                                      console=self.console, transient=True, auto_refresh=False)  # no refresh thread: it stole frames
+            self._progress.__enter__()
+            self._task = self._progress.add_task(f"{self.pid} trials", total=self.total, completed=self.done)
+        return self
+
+    def line(self, text: str, done: int) -> None:
+        if self._progress is not None:
+            self._progress.console.print(text)
+            self._progress.update(self._task, completed=done, refresh=True)
+        else:
+            self.console.print(text)
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._progress is not None:
+            self._progress.__exit__(*exc)
+
+
 def run(args) -> int:
     from rich.console import Console
 
@@ -89,10 +119,12 @@ def run(args) -> int:
             first = min(t.index for t in trials if t.index not in finished)
             err.print(f"{pid}: resuming at trial {first} ({len(finished)} of {len(trials)} finished) into {path}")
 
-        def progress(res, done, total, pid=pid):
+        bar = _ProgressBar(err, pid, len(trials), len(finished))
+
+        def progress(res, done, total, pid=pid, bar=bar):
             o = res.outcome
             what = f"{o.get('end_reason')} hits={o.get('hits')} misses={o.get('misses')} {o.get('duration_s', 0):.2f} s" if res.status == "end" else f"[red]aborted[/]: {res.reason}"
-            err.print(f"[{pid}] trial {done}/{total} {res.key}: {what}")
+            bar.line(f"[{pid}] trial {done}/{total} {res.key}: {what}", done)
 
         cfg = SessionConfig(
             study=protocol.study,
@@ -113,7 +145,8 @@ def run(args) -> int:
             realtime=not args.no_realtime,
         )
         err.print(f"[bold]{pid}[/]: {len(trials) - len(finished)} trials, about {plan.estimated_duration_s():.0f} s at most, log {path}")
-        result = SessionRunner(cfg, on_trial=progress).run()
+        with bar:
+            result = SessionRunner(cfg, on_trial=progress).run()
         outcomes = read_outcomes([Path(p) for p in earlier]) if earlier else {}
         out.print(summary_table(pid, trials, result, outcomes))
         drop = f"{result.dropped} of {result.frames} frames dropped ({100 * result.dropped / max(result.frames, 1):.2f} %)"

@@ -137,6 +137,7 @@ FRAME_TIMING = _schema(
         "interval_ns": _OPT_INT,
         "dropped": _BOOL,
         "trial_index": _OPT_INT,
+        "prepare_ns": {**_OPT_INT, "description": "time spent simulating and drawing the frame (tells slow work from a late OS wake-up)"},
     },
     ["frame", "t_flip_ns", "interval_ns", "dropped"],
 )

@@ -62,10 +62,13 @@ class Rig:
     def frame(self, prepare: Callable[[int], None], trial_index: int | None) -> int:
         """Run one frame; ``prepare(deadline_ns)`` simulates and draws it. Returns the flip time."""
         deadline = self.pacer.next_deadline()
+        a = self.clock.now_ns()
         prepare(deadline)
+        work = self.clock.now_ns() - a
         self.pacer.wait(deadline)
         t_flip = self.display.flip(self.clock)
         ft = self.pacer.flipped(deadline, t_flip)
+        ft.prepare_ns = work
         self.frames += 1
         self.dropped += int(ft.dropped)
         self.log.write("/render/frames", ft.as_message(trial_index), t_flip)
