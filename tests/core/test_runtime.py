@@ -165,3 +165,36 @@ def test_sensor_error_aborts_the_trial_and_the_session_goes_on(tmp_path, capsys,
     assert "failed in poll()" in by[(1, "aborted")]["reason"] and "scripted driver error" in by[(1, "aborted")]["reason"]
     assert by[(0, "end")]["outcome"]["all_down"] and by[(2, "end")]["outcome"]["all_down"]
     assert any("restarted" in m["message"] for _, _, m in s.decoded("/log"))
+
+
+def test_every_frame_is_logged_and_slow_frames_are_flagged_dropped(tmp_path):
+    import time as _time
+
+    from motorlab.display import Display
+    from motorlab.logging import SessionLog
+    from motorlab.scheduler.rig import Rig, TargetView
+    from motorlab.scheduler.sensors import SensorHub
+
+    clock = SessionClock()
+    log = SessionLog(tmp_path / "f.mcap")
+    disp = Display((320, 240), headless=True)
+    rig = Rig(clock, disp, FramePacer(clock, 60.0), log, SensorHub(log, clock=clock), TargetView())
+    slow = {5, 12, 20}
+
+    for i in range(30):
+        def prepare(deadline, i=i):
+            if i in slow:
+                _time.sleep(0.03)  # overruns the 16.7 ms frame
+
+        rig.frame(prepare, trial_index=None)
+    log.close()
+    disp.close()
+    frames = [m for _, _, m in salvage(tmp_path / "f.mcap").decoded("/render/frames")]
+    assert [m["frame"] for m in frames] == list(range(30))
+    flagged = {m["frame"] for m in frames if m["dropped"]}
+    assert slow <= flagged
+    for m in frames:
+        if m["interval_ns"] is not None:
+            assert m["dropped"] == (m["interval_ns"] > 1.2 * 1e9 / 60)
+        if m["frame"] in slow:
+            assert m["prepare_ns"] >= 30_000_000
