@@ -92,14 +92,14 @@ else:
 
 # %%
 fig_splits = figures.plot_split_distributions(shots, by="condition")
-fig_splits
+figures.show(fig_splits)
 
 # %% [markdown]
 # ## Where shots landed, by condition
 
 # %%
 fig_offsets = figures.plot_hit_offsets(data) if len(data.shapes) else None
-fig_offsets
+figures.show(fig_offsets)
 
 # %%
 summary_numbers = {

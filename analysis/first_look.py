@@ -91,11 +91,11 @@ if len(hits) and "latency_s" in hits.columns:
 
 # %%
 fig_angles = figures.plot_angles(data) if len(data.state) else None
-fig_angles
+figures.show(fig_angles)
 
 # %%
 fig_plates = figures.plot_plate_trajectories(data) if len(data.shapes) else None
-fig_plates
+figures.show(fig_plates)
 
 # %% [markdown]
 # ## Where the shots landed on the plates
@@ -106,7 +106,7 @@ if len(offsets):
     on_plate = offsets[offsets["hit"].astype(bool)]
     print(f"hits: median distance from the plate centre {on_plate['r_over_radius'].median():.2f} radii")
 fig_offsets = figures.plot_hit_offsets(data, offsets) if len(offsets) else None
-fig_offsets
+figures.show(fig_offsets)
 
 # %%
 print("first look done")

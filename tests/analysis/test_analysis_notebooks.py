@@ -37,8 +37,10 @@ def test_compare_conditions_runs_to_the_end(two_sessions, tmp_path):
     assert "t = " in out  # two participants, two conditions: the paired test ran
 
 
-def test_first_look_runs_to_the_end_on_the_newest_log_under_runs(scripted, tmp_path):
-    """No MOTORLAB_LOG: the notebook takes the newest log under ./runs (the pilot run's output folder)."""
+def test_first_look_in_a_jupyter_kernel_on_the_newest_log_under_runs(scripted, tmp_path, monkeypatch):
+    """Converted with jupytext and executed by a real kernel (what nbmake does), with no MOTORLAB_LOG:
+    it takes the newest log under ./runs (where `platform run` writes), runs to the end, shows its figures."""
+    nbclient = pytest.importorskip("nbclient")
     path, truth = scripted
     runs = tmp_path / "runs" / "pilot"
     runs.mkdir(parents=True)
@@ -46,12 +48,17 @@ def test_first_look_runs_to_the_end_on_the_newest_log_under_runs(scripted, tmp_p
     older.write_bytes(b"\x89MCAP0\r\n")  # an older, broken log must not be picked
     os.utime(older, (1, 1))
     (runs / "P01.mcap").write_bytes(path.read_bytes())
-    env = {k: v for k, v in os.environ.items() if k not in ("MOTORLAB_LOG", "MOTORLAB_LOGS")}
-    done = subprocess.run([sys.executable, str(NOTEBOOKS / "first_look.py")], env={**env, "MPLBACKEND": "Agg"},
-                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr[-3000:]
-    out = done.stdout
-    assert f"log: {runs / 'P01.mcap'}" in out
-    assert out.rstrip().endswith("first look done")
+    monkeypatch.delenv("MOTORLAB_LOG", raising=False)
+    monkeypatch.delenv("MPLBACKEND", raising=False)
+    nb = jupytext.read(NOTEBOOKS / "first_look.py")
+    client = nbclient.NotebookClient(nb, timeout=120, kernel_name="python3",
+                                     resources={"metadata": {"path": str(tmp_path)}})
+    client.execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    text = "".join(o.get("text", "") for o in outputs)
+    assert f"log: {runs / 'P01.mcap'}" in text
     n_shots = sum(len(t.shots) for t in truth.trials)
-    assert f"trials: {len(truth.trials)}," in out and f"shots: {n_shots}," in out
+    assert f"trials: {len(truth.trials)}," in text and f"shots: {n_shots}," in text
+    assert sum("image/png" in o.get("data", {}) for o in outputs) == 3  # angles, plate paths, hit offsets
+    assert "first look done" in text
