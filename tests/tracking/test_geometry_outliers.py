@@ -76,9 +76,10 @@ def test_unwrap_survives_a_wild_sample_without_slipping_two_pi():
     truth = 6.0 * t  # spins through several turns
     wrapped = np.angle(np.exp(1j * truth))
     wrapped[100] = np.angle(np.exp(1j * (truth[100] + 3.15)))  # a wild sample, nearly opposite
-    out = geo.unwrap_from(wrapped, 0.0)
     keep = np.arange(200) != 100
-    assert np.max(np.abs(out[keep] - truth[keep])) < 1e-9
+    for times in (None, t):  # with and without rate extrapolation
+        out = geo.unwrap_from(wrapped, 0.0, times)
+        assert np.max(np.abs(out[keep] - truth[keep])) < 1e-9
     # np.unwrap on the same data slips by 2 pi after the spike.
     assert np.max(np.abs(np.unwrap(wrapped)[keep] - truth[keep])) > 6
 
@@ -103,3 +104,16 @@ def test_area_gate_flags_a_shrunken_blob():
     ok = outliers.area_gate(area, 121, 0.2)
     assert not ok[100:130].any()
     assert ok[:100].all() and ok[130:].all()
+
+
+def test_unwrap_keeps_count_of_turns_through_a_long_gap():
+    t = np.arange(0, 3, 1 / 24)
+    truth = 9.0 * t + 0.5 * np.sin(t)  # ~9 rad/s: a 0.5 s gap hides more than 4 rad of spin
+    wrapped = np.angle(np.exp(1j * truth))
+    wrapped[(t > 1.0) & (t < 1.5)] = np.nan
+    out = geo.unwrap_from(wrapped, 0.0, t)
+    ok = np.isfinite(out)
+    assert np.max(np.abs(out[ok] - truth[ok])) < 1e-9
+    # Without times (no extrapolation) the turn count after the gap is lost.
+    blind = geo.unwrap_from(wrapped, 0.0)
+    assert np.max(np.abs(blind[ok] - truth[ok])) > 6

@@ -160,18 +160,28 @@ def theta1_from_arm(geom: Geometry, star_u, star_v, arm_u, arm_v) -> np.ndarray:
     return np.angle(np.exp(1j * (phi4 - ARM_PHASE)))
 
 
-def unwrap_from(angles: np.ndarray, start: float, history: int = 3) -> np.ndarray:
-    """Unwrap a track with gaps, each sample to within pi of the median of the last few kept ones.
+def unwrap_from(angles: np.ndarray, start: float, t: np.ndarray | None = None, history: int = 3, rate_history: int = 5) -> np.ndarray:
+    """Unwrap a track with gaps: each sample goes to within pi of a robust prediction.
 
-    np.unwrap follows every difference, so one wild sample can slip the whole
-    rest of a track by 2 pi; a median of recent samples ignores a lone spike.
+    np.unwrap follows every difference, so one wild sample can slip the rest
+    of a track by 2 pi. Here the prediction is the median of the last few
+    kept samples, carried forward (when times ``t`` are given) at the median
+    of their recent rates, so the star's spin through a long gap is not lost.
     """
     out = np.full(angles.shape, np.nan)
-    recent = [start]
+    vals: list[float] = []
+    times: list[float] = []
     for k, a in enumerate(angles):
         if not np.isfinite(a):
             continue
-        ref = float(np.median(recent[-history:]))
+        ref = float(np.median(vals[-history:])) if vals else start
+        if t is not None and len(vals) > rate_history:
+            # Median of several recent rates: one wild sample spoils two of them, not the median.
+            tv = np.asarray(times[-rate_history - 1 :])
+            vv = np.asarray(vals[-rate_history - 1 :])
+            rate = float(np.median(np.diff(vv) / np.diff(tv)))
+            ref += rate * (float(t[k]) - float(np.median(tv[-history:])))
         out[k] = a + 2 * math.pi * round((ref - a) / (2 * math.pi))
-        recent.append(out[k])
+        vals.append(float(out[k]))
+        times.append(float(t[k]) if t is not None else float(k))
     return out

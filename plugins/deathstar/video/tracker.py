@@ -259,8 +259,8 @@ def track(
 
     th2_w = geo.theta2_from_star(g, su, sv)
     th1_w = geo.theta1_from_arm(g, su, sv, au, av_)
-    th2 = geo.unwrap_from(np.where(good, th2_w, np.nan), math.pi / 2)
-    th1 = geo.unwrap_from(np.where(good, th1_w, np.nan), 0.0)
+    th2 = geo.unwrap_from(np.where(good, th2_w, np.nan), math.pi / 2, tau)
+    th1 = geo.unwrap_from(np.where(good, th1_w, np.nan), 0.0, tau)
 
     # Angle gates on what is left; a bad star centre spoils both angles.
     half = outliers.frames(s.angle_window_s, fps, 3)
