@@ -104,3 +104,13 @@ def test_unknown_participant_is_bad_input(small_run, platform_cmd):
     proto, out, _ = small_run
     r = subprocess.run(platform_cmd + ["run", str(proto), "--out", str(out), "--participant", "P1"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "P01" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_resume_with_a_changed_protocol_is_refused(small_run, platform_cmd, tmp_path):
+    proto, out, r = small_run
+    assert r.returncode == 0
+    changed = tmp_path / "changed.yaml"
+    changed.write_text(proto.read_text().replace("seed: 12345", "seed: 54321"))
+    again = subprocess.run(platform_cmd + ["run", str(changed), "--out", str(out), "--participant", "P01", "--resume"],
+                           capture_output=True, text=True, timeout=60)
+    assert again.returncode == 2 and "changed since the session started" in again.stderr and "Traceback" not in again.stderr
