@@ -59,8 +59,8 @@ def test_hits_from_video_with_calibration_and_latency(video, tmp_path):
     cal.write_text(json.dumps({"homography": H, "camera_size": [640, 480], "projector_size": [1300, 760], "latency_s": 0.04}))
     clock = SessionClock()
     s = NIRCameraSensor()
-    s.configure({"source": str(video), "calibration": str(cal), "emit_spots": True, "frame_stats_every": 10},
-                SensorContext(clock=clock))
+    s.configure({"source": str(video), "calibration": str(cal), "emit_spots": True, "frame_stats_every": 10,
+                 "realtime": False}, SensorContext(clock=clock))
     events = run_to_end(s)
     hits = [e for e in events if e.kind == "hit"]
     assert [e.data["frame"] for e in hits] == [18, 30]
@@ -71,9 +71,6 @@ def test_hits_from_video_with_calibration_and_latency(video, tmp_path):
         # t_ns: the onset frame's exposure midpoint minus the calibrated latency
         assert e.t_ns == e.data["onset_arrival_ns"] - int(round(0.5e9 / FPS)) - 40_000_000
     assert [e.data["n_frames"] for e in hits] == [1, 2]
-    # paced like a live camera: pulses 12 frames apart arrive ~0.4 s apart
-    gap = (hits[1].data["onset_arrival_ns"] - hits[0].data["onset_arrival_ns"]) * 1e-9
-    assert 12 / FPS - 0.01 <= gap <= 12 / FPS + 0.25  # never early; late only when the machine is overloaded
     kinds = {e.kind for e in events}
     assert {"hit", "spot", "frame", "status"} <= kinds
     assert any("ok" in e.data.get("message", "") for e in events if e.kind == "status")
@@ -93,3 +90,16 @@ def test_bad_settings_are_bad_input(video, tmp_path):
     bad.write_text("[[1, 2], [3, 4]]")
     with pytest.raises(BadInput, match="3 lists of 3"):
         NIRCameraSensor().configure({"source": str(video), "calibration": str(bad)}, ctx)
+
+
+def test_video_paced_like_a_live_camera(video):
+    """realtime=True: frames never arrive before their time in the file (late only on an overloaded machine)."""
+    clock = SessionClock()
+    s = NIRCameraSensor()
+    s.configure({"source": str(video), "emit_spots": True}, SensorContext(clock=clock))
+    events = run_to_end(s)
+    spots = [e for e in events if e.kind == "spot"]
+    assert {e.data["frame"] for e in spots} >= {18, 30, 31}
+    first = next(e for e in spots if e.data["frame"] == 18)
+    later = next(e for e in spots if e.data["frame"] == 30)
+    assert (later.t_arrival_ns - first.t_arrival_ns) * 1e-9 >= 12 / FPS - 0.01
