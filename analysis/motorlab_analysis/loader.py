@@ -18,6 +18,7 @@ Several logs (or a directory of them) concatenate, with ``session`` and
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -98,7 +99,7 @@ def load_session(path_or_paths: str | Path | Iterable[str | Path]) -> SessionDat
     that is complete; ``sessions["torn"]`` says so.
     """
     paths = _expand(path_or_paths)
-    logs = [read_log(p) for p in paths]
+    logs = _drop_copies([read_log(p) for p in paths])
     per_topic: dict[str, list[pd.DataFrame]] = {}
     session_rows, metadata, attachments = [], {}, {}
     for log, (sid, part, log_id) in zip(logs, _log_ids(logs)):
@@ -114,6 +115,32 @@ def load_session(path_or_paths: str | Path | Iterable[str | Path]) -> SessionDat
             per_topic.setdefault(topic, []).append(frame)
     tables = {t: pd.concat(fs, ignore_index=True) if len(fs) > 1 else fs[0] for t, fs in per_topic.items()}
     return SessionData(tables=tables, sessions=pd.DataFrame(session_rows), metadata=metadata, attachments=attachments)
+
+
+def _drop_copies(logs: list[LogRecords]) -> list[LogRecords]:
+    """Keep one log per recorded session part: a torn log and its `platform recover` output (or
+    any copy) share participant, part and wall time of zero; the fuller one is kept, with a
+    warning naming both, so no trial is counted twice."""
+    kept: dict[tuple, LogRecords] = {}
+    order: list[LogRecords] = []
+    for log in logs:
+        meta = log.metadata.get("session", {})
+        key = (meta.get("participant"), meta.get("part", "1"), meta.get("wall_time_of_zero_ns"))
+        if key[0] is None or key[2] is None:
+            order.append(log)
+            continue
+        other = kept.get(key)
+        if other is None:
+            kept[key] = log
+            order.append(log)
+            continue
+        keep, drop = (log, other) if len(log.messages) > len(other.messages) else (other, log)
+        warnings.warn(f"{drop.path} records the same session part as {keep.path} (participant {key[0]}, "
+                      f"part {key[1]}, same wall time of zero); loading only {keep.path}, which holds more messages",
+                      stacklevel=3)
+        kept[key] = keep
+        order = [keep if o is other else o for o in order]
+    return order
 
 
 def _insert_key(frame: pd.DataFrame, name: str, value, own_wins: bool = True) -> None:

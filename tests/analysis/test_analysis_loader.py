@@ -192,3 +192,17 @@ def test_empty_file_is_bad_input_saying_so(tmp_path):
     empty.write_bytes(b"")
     with pytest.raises(BadInput, match="empty"):
         load_session(empty)
+
+
+def test_a_copy_of_a_log_is_loaded_once(scripted, tmp_path):
+    """A torn log beside its recovered copy must not count its trials twice."""
+    path, truth = scripted
+    folder = tmp_path / "study"
+    folder.mkdir()
+    raw = path.read_bytes()
+    (folder / "session-1.mcap").write_bytes(raw[: len(raw) // 2])  # the torn original
+    (folder / "session-1.recovered.mcap").write_bytes(raw)  # a full copy
+    with pytest.warns(UserWarning, match="same session part"):
+        data = load_session(folder)
+    assert list(data.sessions["path"]) == [str(folder / "session-1.recovered.mcap")]
+    assert len(data.hits) == len(truth.logged["/hits"])
