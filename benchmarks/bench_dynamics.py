@@ -87,6 +87,9 @@ def bench_batch(n_trials: int, n_scipy: int, t_end: float) -> dict[str, float]:
     p = dynamics.StarParams()
     dynamics.simulate(t_out, dynamics.PlateSchedule(dep[:2], np.zeros(2)), p)  # compile / warm
     t_batch = _best(lambda: dynamics.simulate(t_out, sched, p), repeat=3)
+    c0 = time.process_time()  # CPU seconds over all threads: the intrinsic cost, less sensitive to a busy machine
+    dynamics.simulate(t_out, sched, p)
+    cpu_batch = time.process_time() - c0
     steps = int(np.ceil(t_end / dynamics.DEFAULT_DT["rk4"]))
     # Accuracy of the batch on a few trials, against a tight reference.
     probe = range(min(n_scipy, n_trials))
@@ -110,6 +113,7 @@ def bench_batch(n_trials: int, n_scipy: int, t_end: float) -> dict[str, float]:
         "steps_per_trial": steps,
         "batch_s": t_batch,
         "batch_trial_steps_per_s": n_trials * steps / t_batch,
+        "batch_trial_steps_per_cpu_s": n_trials * steps / cpu_batch,
         "batch_rms_err": err_batch,
         "scipy_rtol": rtol,
         "scipy_rms_err": err_scipy,
@@ -144,6 +148,9 @@ def main() -> None:
     print(f"{'scipy DOP853 loop, rtol ' + format(b['scipy_rtol'], 'g'):44s} {b['scipy_trial_steps_per_s']:14.3e} {b['scipy_rms_err']:14.2e}")
     print(f"{'ratio batch / scipy loop':44s} {b['speedup']:14.1f} x   (goal >= 100 x)")
     print(f"{'batch vs goal 1e7 trial-steps/s':44s} {b['batch_trial_steps_per_s'] / 1e7:14.2f} x")
+    per_cpu = b["batch_trial_steps_per_cpu_s"]
+    print(f"{'batch per CPU-second (all threads)':44s} {per_cpu:14.3e}   -> {os.cpu_count()} idle cores: ~{per_cpu * (os.cpu_count() or 1):.2e}/s")
+    print(f"load average during the run: {os.getloadavg()[0]:.1f} (wall-clock rates shrink when other work shares the cores)")
     print("(a trial-step is one RK4 step of 1/240 s; the scipy loop is timed per trial and converted to the same unit)")
 
 
