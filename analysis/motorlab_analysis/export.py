@@ -25,6 +25,9 @@ def _plain(frame: pd.DataFrame) -> pd.DataFrame:
         kinds = {type(v) for v in out[col] if v is not None and not (isinstance(v, float) and pd.isna(v))}
         if kinds <= {str} or kinds <= {bool}:
             continue
+        if kinds <= {int, float}:  # numbers with gaps (a field some messages lack)
+            out[col] = pd.to_numeric(out[col], errors="coerce")
+            continue
         out[col] = [None if v is None or (isinstance(v, float) and pd.isna(v)) else json.dumps(v, default=str)
                     for v in out[col]]
     return out
