@@ -198,3 +198,41 @@ def test_every_frame_is_logged_and_slow_frames_are_flagged_dropped(tmp_path):
             assert m["dropped"] == (m["interval_ns"] > 1.2 * 1e9 / 60)
         if m["frame"] in slow:
             assert m["prepare_ns"] >= 30_000_000
+
+
+def test_a_diverging_target_aborts_its_trial_with_the_reason(tmp_path, example_plugin):
+    """NaN in the state (divergence) is detected and named; the session goes on to the next trial."""
+    from dataclasses import dataclass, field
+    from pathlib import Path
+
+    from swinging_plate.target import SwingingPlate
+
+    from motorlab.scheduler import SessionConfig, SessionRunner
+
+    class Diverging(SwingingPlate):
+        def state(self):
+            st = super().state()
+            if self._p.get("amplitude_deg") == 77.0 and self._t > 0.1:
+                st["omega"] = math.inf
+            return st
+
+    @dataclass
+    class Spec:
+        index: int
+        key: str
+        seed: int
+        target_params: dict
+        participant: str = "P01"
+        target: str = "swinging_plate"
+        condition: str = "c"
+        sensors: list = field(default_factory=lambda: [("scripted_hits", {"activator_after_s": 0.02, "hit_times_s": [0.3], "latency_s": 0.02})])
+        activator_delay_s: float = 0.0
+        timeout_s: float = 1.0
+        iti_s: float = 0.0
+        end_condition: str = "all_down"
+
+    runner = SessionRunner(SessionConfig("s", "P01", [Spec(0, "a", 1, {"amplitude_deg": 77.0}), Spec(1, "b", 2, {})], Path(tmp_path / "d.mcap"), realtime=False))
+    runner._targets["swinging_plate"] = (Diverging, Diverging())
+    res = runner.run()
+    assert res.trials[0].status == "aborted" and "state.omega is not finite" in res.trials[0].reason
+    assert res.trials[1].status == "end" and res.trials[1].outcome["all_down"]

@@ -10,6 +10,7 @@ target's motion is locked to the shot, not to when the host heard of it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,6 +34,23 @@ class TrialResult:
 
 class TrialAborted(Exception):
     pass
+
+
+def first_nonfinite(obj: Any, path: str = "state") -> str | None:
+    """Path of the first NaN/inf number in a state snapshot, or None (divergence detection)."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else path
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            bad = first_nonfinite(v, f"{path}.{k}")
+            if bad:
+                return bad
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            bad = first_nonfinite(v, f"{path}[{i}]")
+            if bad:
+                return bad
+    return None
 
 
 def _condition_name(spec: Any) -> str:
@@ -195,9 +213,15 @@ class TrialRunner:
             self._check_stall(now)
             events = rig.hub.poll()
             with rig.view.lock:
-                target.step(t)  # first, so every hit (t_hit <= now < deadline) is a past query
-                snap = target.state()
+                try:
+                    target.step(t)  # first, so every hit (t_hit <= now < deadline) is a past query
+                    snap = target.state()
+                except Exception as exc:  # a plugin bug ends this trial, not the session
+                    raise TrialAborted(f"target plugin {self.target_name!r} raised in step/state at t={t:.3f} s: {type(exc).__name__}: {exc}") from exc
             rig.log.write("/target/state", {"trial_index": self.index, "t": t, "state": snap}, t0_ns + int(t * NS))
+            bad = first_nonfinite(snap)
+            if bad is not None:
+                raise TrialAborted(f"target plugin {self.target_name!r} diverged: {bad} is not finite at t={t:.3f} s")
             self._apply(self._hits(events, "motion", t0_ns))
             with rig.view.lock:
                 shapes = [{"id": s.id, "x": float(s.x), "y": float(s.y), "radius": float(s.radius), "active": bool(s.active)} for s in target.shapes(t)]
