@@ -17,17 +17,20 @@ Per frame (all in camera pixels):
    pixels than ``max_bright_fraction``, suppresses detection for
    ``guard_frames`` frames while the background relearns fast; the reason
    is reported in ``Detections.reason``.
-6. Connected components (only over the bounding box of candidates), each
-   accepted if it is small (a person-sized blob is not a laser), not next to
-   a large component, inside the projection mask, and peaks above
-   ``k_peak`` sigmas. Its position is a brightness-weighted sub-pixel
-   centroid of the background-subtracted raw image.
+6. Connected components of a lower (``k_isolation``) threshold, over the
+   bounding box of the candidates plus a margin, in one pass. A component
+   with candidate pixels is a spot if it is compact (area, extent, does not
+   run out of the margin: a person's outline or a lamp's edge, broken into
+   islands at the high threshold, joins up at the low one), not next to a
+   large component, inside the projection mask, and peaks above ``k_peak``
+   sigmas. Its position is the brightness-weighted sub-pixel centroid of the
+   background-subtracted raw image over the component's pixels.
 7. An elongated component is a recoil streak: its position is the streak's
    *start*, defined as the end whose first quarter is brighter (the muzzle
    moves slowest when the pulse begins, so the beam dwells longest there),
    located where the profile along the streak falls to half of that end's
-   plateau. The latch may override the choice with the end nearest the
-   spot seen in the previous frame (see ``Spot.other_end``).
+   plateau. A streak that continues a spot seen in the previous frame
+   belongs to that pulse (the latch matches it to the whole segment).
 """
 
 from __future__ import annotations
