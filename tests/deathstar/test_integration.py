@@ -1,6 +1,5 @@
 """Event timing, batch/single agreement and accuracy against a DOP853 reference."""
 
-import math
 from pathlib import Path
 
 import numpy as np

@@ -137,11 +137,11 @@ def test_paper_mode_colored_plate_is_the_activator():
 
 def test_initial_hinge_angle_releases_a_balanced_swing():
     tg = _target(initial_hinge_deg=20.0)
-    _run_to(tg, 2.0)
-    x = tg.live.state_at(np.linspace(0, 2, 9)[4])
-    assert abs(tg.state()["theta1"]) < 1e-12  # balanced: the star does not turn
     assert tg.live.state_at(0.0)[2] == pytest.approx(math.pi / 2 + math.radians(20))
-    assert np.isfinite(x).all()
+    _run_to(tg, 2.0)
+    th2 = np.array([tg.live.state_at(t)[2] for t in np.linspace(0, 2, 41)])
+    assert th2.min() < math.pi / 2 - math.radians(15)  # swung through to the other side
+    assert abs(tg.state()["theta1"]) < 1e-12  # balanced: the star does not turn
 
 
 def test_render_draws_plates_colored_plate_and_time():
