@@ -28,17 +28,20 @@ def main() -> int:
         truth = make_dataset(Path(tmp) / "ds", cause=cause, n_trials=6, duration_s=8.0, fps=60, outlier_fraction=0.015, gap_fraction=0.02, seed=7)
         shots = [(-0.1, 4), (0.6, 5), (1.3, 3), (2.0, 2), (2.6, 1)]
         t = np.arange(0, 8.0, 1 / 60)
+        dynamics.simulate_events(shots, t, dt=SEARCH_DT)  # warm-up (a compiled path may JIT on first use)
         t0 = time.perf_counter()
-        dynamics.simulate_events(shots, t, dt=SEARCH_DT)
-        unit = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        for _ in range(3):
+            dynamics.simulate_events(shots, t, dt=SEARCH_DT)
+        unit = (time.perf_counter() - t0) / 3
+        t0, c0 = time.perf_counter(), time.process_time()
         d = diagnose(Path(tmp) / "ds")
-        elapsed = time.perf_counter() - t0
+        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     result = {
         "dataset": "6 trials x 8 s at 60 fps, hidden " + cause,
         "truth": truth["values"],
         "found": [d.report["cause"], d.report["parameters"]],
         "diagnose_s": round(elapsed, 2),
+        "diagnose_cpu_s": round(cpu, 2),  # wall time is inflated when other jobs share the 2 cores
         "single_simulation_s": round(unit, 4),
         "ratio_diagnose_over_single_simulation": round(elapsed / unit, 1),
         "trial_simulations": d.n_simulated_rows,
