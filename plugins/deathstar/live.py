@@ -2,8 +2,8 @@
 
 :class:`LiveStar` advances on exactly the step grid of
 :func:`deathstar.dynamics.simulate` (steps of ``dt`` from t = 0, each split at
-a mass-change time) with the compiled single-trial step
-(:func:`deathstar.dynamics.substep`), so a live trial and an offline
+a mass-change time) with the compiled single-trial step (the one behind
+:func:`deathstar.dynamics.substep`), so a live trial and an offline
 simulation of the same departures agree to round-off. Departures may be
 scheduled while the trial runs: the integrator runs at most one step ahead
 of the last time shown, and a departure that falls inside that look-ahead
@@ -47,6 +47,7 @@ class LiveStar:
         self.m_plate = float(params.m_plate)
         self.ramp = float(params.departure_time)
         self.departures = np.full(dynamics.N_PLATES, np.inf)
+        self._bps: list[float] = []
         x0 = dynamics.REST_STATE if x0 is None else np.asarray(x0, dtype=float)
         # Ring buffer of sub-step boundaries: time, state, index k of the grid step
         # the next sub-step belongs to (its end is at most (k + 1) dt).
@@ -81,27 +82,33 @@ class LiveStar:
         return float(self._T[0])
 
     # -- integration -----------------------------------------------------------
-    def _next_breakpoint(self, t: float) -> float:
+    def _update_breakpoints(self) -> None:
         dep = self.departures
         bps = dep if self.ramp <= 0 else np.concatenate([dep, dep + self.ramp])
-        later = bps[bps > t]
-        return float(later.min()) if later.size else math.inf
+        self._bps = sorted(float(b) for b in bps if math.isfinite(b))
+
+    def _next_breakpoint(self, t: float) -> float:
+        for b in self._bps:  # at most 10, sorted
+            if b > t:
+                return b
+        return math.inf
 
     def _integrate_to(self, t_target: float) -> None:
         """Sub-step until the integrator reaches or passes t_target (on the grid)."""
+        code = dynamics.METHOD_CODES[self.method]
         while self.t_int < t_target - _EPS_T:
             i = self._n - 1
             t, k = float(self._T[i]), int(self._K[i])
             t_next = (k + 1) * self.dt
             stop = min(self._next_breakpoint(t), t_next)
-            h = stop - t
-            x_new = dynamics.substep(self._X[i], t, h, self.departures, self.ramp, self.prm, self.method)
-            if not np.all(np.isfinite(x_new)):
+            x = self._X[i]
+            new, _ = dynamics._step_c(float(x[0]), float(x[1]), float(x[2]), float(x[3]), t, stop - t, self.departures, self.ramp, self.prm, code)
+            if not all(map(math.isfinite, new)):
                 raise dynamics.Diverged(
                     f"Death Star state became non-finite at t = {stop:.4f} s; "
                     f"use a smaller step than dt = {self.dt:g} s or check the parameters"
                 )
-            self._push(stop, x_new, k + 1 if stop >= t_next else k)
+            self._push(stop, new, k + 1 if stop >= t_next else k)
 
     def advance(self, t: float) -> None:
         """Make the state at time ``t`` (non-decreasing) available."""
@@ -126,6 +133,7 @@ class LiveStar:
             keep = int(np.searchsorted(self._T[: self._n], when, side="right"))  # boundaries <= when stay
             self._n = max(keep, 1)
         self.departures[plate - 1] = when
+        self._update_breakpoints()
         self._integrate_to(self.t_shown)
         return when
 
