@@ -191,6 +191,8 @@ def plot_split_distributions(shots: pd.DataFrame, by: str = "condition") -> Figu
     Group ``k`` (sorted by name) sits at x = k + 1; its dots are the collection
     labelled with the group's name, y = the splits.
     """
+    if by not in shots.columns:
+        raise BadInput(f"cannot group splits by {by!r}: the shot table has no such column; valid: {', '.join(shots.columns)}")
     fig = Figure(figsize=(7, 4.5), layout="constrained")
     ax = fig.subplots()
     usable = shots.dropna(subset=["split_s"]) if len(shots) else shots

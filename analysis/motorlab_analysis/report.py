@@ -13,12 +13,14 @@ from .loader import load_session
 from .summary import aggregate, hit_offsets
 
 
-def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool = False) -> list[Path]:
+def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool = False,
+                 all_trials: bool = False) -> list[Path]:
     """Load ``logs``, write trials.csv, shots.csv, aggregates*.csv and figures into ``out_dir``.
 
     Returns the paths written, in the order written. Figures of one trial
     (angles, plate paths) are drawn for the first non-practice trial of each
-    session; the hit-offset and split figures pool every session.
+    session, or for every trial with ``all_trials``; the hit-offset and split
+    figures pool every session.
     """
     data = load_session(list(logs))
     out = Path(out_dir)
@@ -46,12 +48,16 @@ def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool 
 
     if not data.state.empty:
         for session in dict.fromkeys(data.state["session"]):
-            sid, trial = figures.pick_trial(data, session)
-            stem = f"{_safe(sid)}_trial{trial}"
-            if figures.angle_columns(data.state):
-                png(f"angles_{stem}", figures.plot_angles(data, sid, trial))
-            if not data.shapes.empty:
-                png(f"plates_{stem}", figures.plot_plate_trajectories(data, sid, trial))
+            if all_trials:
+                chosen = [(session, int(i)) for i in dict.fromkeys(data.state.loc[data.state["session"] == session, "trial_index"])]
+            else:
+                chosen = [figures.pick_trial(data, session)]
+            for sid, trial in chosen:
+                stem = f"{_safe(sid)}_trial{trial}"
+                if figures.angle_columns(data.state):
+                    png(f"angles_{stem}", figures.plot_angles(data, sid, trial))
+                if not data.shapes.empty:
+                    png(f"plates_{stem}", figures.plot_plate_trajectories(data, sid, trial))
     if not data.shapes.empty:
         png("hit_offsets", figures.plot_hit_offsets(data, hit_offsets(data, tables["shots"])))
     png("splits_by_condition", figures.plot_split_distributions(tables["shots"]))

@@ -75,8 +75,9 @@ def test_report_on_another_target_plugin(tmp_path):
                             "miss_distance_px": -20.0, "nearest_id": "plate", "sensor": "s", "latency_s": 0.0},
                   ns + int(0.5 * ns))
         log.write("/trial", {**base, "event": "end", "t_ns": 3 * ns, "outcome": {"end_reason": "all_down"}}, 3 * ns)
-    rc = main(["report", str(path), "-o", str(tmp_path / "r")])
+    rc = main(["report", str(path), "-o", str(tmp_path / "r"), "--all-trials"])
     assert rc == 0
+    assert {p.name for p in (tmp_path / "r").glob("*_trial0.png")} == {"angles_S1_swing_trial0.png", "plates_S1_swing_trial0.png"}
     trials = pd.read_csv(tmp_path / "r" / "trials.csv")
     assert trials.loc[0, "total_time_s"] == pytest.approx(1.0) and trials.loc[0, "param_length_m"] == 1.0
     ax = figures.plot_angles(load_session(path)).axes[0]

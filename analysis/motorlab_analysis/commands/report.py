@@ -13,13 +13,15 @@ def register(sub) -> None:
     p.add_argument("logs", nargs="+", metavar="LOG.mcap", help="session log(s) or directories holding them")
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="directory to write the report into")
     p.add_argument("--parquet", action="store_true", help="also write every table to DIR/parquet/*.parquet")
+    p.add_argument("--all-trials", action="store_true",
+                   help="draw the angle and plate figures for every trial (default: the first non-practice trial of each session)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..report import write_report  # imported here: pandas/matplotlib only when the command runs
 
-    written = write_report(args.logs, args.out, parquet=args.parquet)
+    written = write_report(args.logs, args.out, parquet=args.parquet, all_trials=args.all_trials)
     print(f"wrote {len(written)} files to {args.out}:")
     for path in written:
         print(f"  {path}")
