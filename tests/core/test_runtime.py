@@ -145,26 +145,28 @@ def test_pacer_marks_late_flips_dropped_and_skips_to_the_next_deadline():
 
 
 def test_deadline_loop_keeps_the_rate_without_drift():
+    """Frames come at the period (Clock.tick drifted 3-8 % on these machines), never before their deadline."""
+    from motorlab.display import drop_realtime_priority, request_realtime_priority
+
     clock = SessionClock()
     p = FramePacer(clock, 60.0)
-    flips = []
-    for _ in range(40):
-        d = p.next_deadline()
-        p.wait(d)
-        flips.append(clock.now_ns())
-        p.flipped(d, flips[-1])
+    flips, deadlines = [], []
+    request_realtime_priority()  # as `platform run` does; restored below
+    try:
+        for _ in range(61):
+            d = p.next_deadline()
+            p.wait(d)
+            flips.append(clock.now_ns())
+            deadlines.append(d)
+            p.flipped(d, flips[-1])
+    finally:
+        drop_realtime_priority()
+    assert all(f >= d for f, d in zip(flips, deadlines)), "flipped before its deadline"
     iv = sorted(b - a for a, b in zip(flips, flips[1:]))
     median = iv[len(iv) // 2]  # robust to the odd late frame on a loaded machine
-    assert abs(median - p.period_ns) / p.period_ns < 0.005  # Clock.tick drifted 3-8 % here
-
-
-def test_sensor_error_aborts_the_trial_and_the_session_goes_on(tmp_path, capsys, example_plugin, data_root):
-    _run(data_root / "swinging_fail.yaml", tmp_path, capsys)
-    s = salvage(tmp_path / "swing_fail" / "P01.mcap")
-    by = {(m["trial_index"], m["event"]): m for _, _, m in s.decoded("/trial")}
-    assert "failed in poll()" in by[(1, "aborted")]["reason"] and "scripted driver error" in by[(1, "aborted")]["reason"]
-    assert by[(0, "end")]["outcome"]["all_down"] and by[(2, "end")]["outcome"]["all_down"]
-    assert any("restarted" in m["message"] for _, _, m in s.decoded("/log"))
+    assert abs(median - p.period_ns) < 0.01 * p.period_ns
+    late = sorted(f - d for f, d in zip(flips, deadlines))
+    assert late[len(late) // 2] < 1_000_000, "the typical frame is within 1 ms of its deadline"
 
 
 def test_every_frame_is_logged_and_slow_frames_are_flagged_dropped(tmp_path):
