@@ -222,7 +222,11 @@ def _stacked_residuals(data: TrialData, trials: np.ndarray, preds: Sequence[np.n
 
 def grid_values(extension: Any, n_per_dim: int) -> np.ndarray:
     """Coarse start points: the declared default plus points spread towards the bounds."""
-    q = {8: [0.0, 0.01, 0.025, 0.05, 0.1, 0.2, 0.35, 0.6], 5: [0.0, 0.02, 0.06, 0.15, 0.35]}[n_per_dim]
+    # denser near the lower bound, where the "no effect" value of most extensions sits
+    q = {
+        15: [0.0, 0.005, 0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.13, 0.17, 0.22, 0.3, 0.4, 0.5, 0.6],
+        6: [0.0, 0.02, 0.05, 0.1, 0.2, 0.4],
+    }[n_per_dim]
     axes = []
     for p in extension.parameters:
         vals = sorted(set([float(p.default)] + [p.low + (p.high - p.low) * f for f in q]))
@@ -235,7 +239,7 @@ def coarse_costs(sim: Simulator, data: TrialData, extensions: Sequence[Any], bas
     """Robust cost of every grid point of every extension, per trial: {name: (points (P,k), costs (P, T))}."""
     rows, spans = [], []
     for ext in extensions:
-        pts = grid_values(ext, 8 if len(ext.parameters) == 1 else 5)
+        pts = grid_values(ext, 15 if len(ext.parameters) == 1 else 6)
         start = len(rows)
         names = [p.name for p in ext.parameters]
         for x in pts:
