@@ -68,24 +68,33 @@ print(per_condition[["condition", "n_trials", "completion_rate", "hit_rate", "me
                      "median_total_time_s", "mean_split_s"]].to_string(index=False))
 
 # %% [markdown]
-# ## Within-participant difference in total time
-# Each participant's mean total time per condition; with two conditions and
-# at least two participants, a paired t-test on those means.
+# ## Within-participant differences in total time
+# Each participant's mean total time per condition; for every pair of
+# conditions, a paired t-test on those means over the participants who have
+# both (needs at least two), with Holm-adjusted p-values for the number of pairs.
 
 # %%
+from itertools import combinations
+
 completed = experimental[experimental["status"] == "completed"]
 wide = completed.pivot_table(index="participant", columns="condition", values="total_time_s", aggfunc="mean")
 print(wide.to_string())
-conditions = list(wide.columns)
-paired = wide.dropna()
-if len(conditions) == 2 and len(paired) >= 2:
-    a, b = conditions
-    test = stats.ttest_rel(paired[a], paired[b])
-    diff = (paired[a] - paired[b]).mean()
-    print(f"\n{a} - {b}: mean difference {diff:.3f} s over {len(paired)} participants, "
-          f"t = {test.statistic:.2f}, p = {test.pvalue:.3f}")
+pairs = []
+for a, b in combinations(wide.columns, 2):
+    both = wide[[a, b]].dropna()
+    if len(both) >= 2:
+        test = stats.ttest_rel(both[a], both[b])
+        pairs.append({"a": a, "b": b, "n": len(both), "mean_diff_s": (both[a] - both[b]).mean(),
+                      "t": test.statistic, "p": test.pvalue})
+pairwise = pd.DataFrame(pairs)
+if len(pairwise):
+    order = pairwise["p"].argsort().to_numpy()
+    adjusted = np.minimum(1.0, np.maximum.accumulate((len(pairwise) - np.arange(len(pairwise))) * pairwise["p"].to_numpy()[order]))
+    pairwise.loc[pairwise.index[order], "p_holm"] = adjusted
+    print()
+    print(pairwise.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
 else:
-    print(f"\npaired test needs 2 conditions and >= 2 participants (have {len(conditions)} and {len(paired)})")
+    print("\npaired tests need two conditions done by at least two participants")
 
 # %% [markdown]
 # ## Split-time distributions by condition

@@ -34,7 +34,7 @@ def test_compare_conditions_runs_to_the_end(two_sessions, tmp_path):
     out = _run("compare_conditions.py", "MOTORLAB_LOGS", str(folder), tmp_path)
     assert "compare conditions done" in out
     assert "participants: P01, P02" in out
-    assert "t = " in out  # two participants, two conditions: the paired test ran
+    assert "mean_diff_s" in out and "p_holm" in out  # two participants, two conditions: the paired test ran
 
 
 def test_first_look_in_a_jupyter_kernel_on_the_newest_log_under_runs(scripted, tmp_path, monkeypatch):
