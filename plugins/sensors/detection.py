@@ -222,7 +222,9 @@ class SpotDetector:
 
         spots: list[Spot] = []
         if n_cand:
-            spots = self._components(img, filt, resid, cand, gain)
+            spots = []
+            for rect in self._search_windows(cand, n_cand):
+                spots += self._components(img, filt, resid, cand, gain, rect)
         self._update_background(filt, gain, cfg.alpha, spots)
         return Detections(spots, frame_index=frame.index, gain=gain)
 
@@ -294,7 +296,41 @@ class SpotDetector:
 
     # -- components -------------------------------------------------------------
 
-    def _components(self, img, filt, resid, cand, gain) -> list[Spot]:
+    def _search_windows(self, cand, n_cand) -> list[tuple[int, int, int, int]]:
+        """Disjoint windows (x0, y0, x1, y1) holding every candidate plus the
+        isolation margin. A few scattered candidates (the usual frame: a spot,
+        or a noise pixel) get small windows each instead of one window
+        spanning the image, which keeps connected components cheap."""
+        H, W = cand.shape
+        m = self.config.isolation_margin_px
+
+        def grow(x0, y0, x1, y1):
+            return (max(0, x0 - m), max(0, y0 - m), min(W, x1 + m), min(H, y1 + m))
+
+        if n_cand > 64:
+            x, y, w, h = cv2.boundingRect(cand)
+            return [grow(x, y, x + w, y + h)]
+        cells: dict[tuple[int, int], list[int]] = {}
+        for x, y in cv2.findNonZero(cand).reshape(-1, 2):
+            r = cells.setdefault((int(x) >> 6, int(y) >> 6), [int(x), int(y), int(x) + 1, int(y) + 1])
+            r[0], r[1], r[2], r[3] = min(r[0], x), min(r[1], y), max(r[2], x + 1), max(r[3], y + 1)
+        rects = [grow(*r) for r in cells.values()]
+        merged = True
+        while merged and len(rects) > 1:
+            merged = False
+            for i in range(len(rects)):
+                for j in range(i + 1, len(rects)):
+                    a, b = rects[i], rects[j]
+                    if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                        rects[i] = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+                        del rects[j]
+                        merged = True
+                        break
+                if merged:
+                    break
+        return rects
+
+    def _components(self, img, filt, resid, cand, gain, rect) -> list[Spot]:
         """Spots = components of the *low*-threshold mask that contain candidate
         (high-threshold) pixels and stay compact. A laser spot is compact at a
         low threshold; the edge of a moving person or a lamp, broken into
@@ -302,9 +338,7 @@ class SpotDetector:
         something large that runs out of the search window."""
         cfg = self.config
         H, W = img.shape
-        m = cfg.isolation_margin_px
-        x0, y0, w0, h0 = cv2.boundingRect(cand)
-        xa, ya, xb, yb = max(0, x0 - m), max(0, y0 - m), min(W, x0 + w0 + m), min(H, y0 + h0 + m)
+        xa, ya, xb, yb = rect
         low = cv2.compare(resid[ya:yb, xa:xb], self._bg.excess_low[ya:yb, xa:xb], cv2.CMP_GT)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(low, connectivity=8)
         if n <= 1:
