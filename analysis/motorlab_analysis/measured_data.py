@@ -107,8 +107,11 @@ def read_trial(folder: Path, name: str) -> MeasuredTrial:
     if np.any(steps <= 0):
         i = int(np.flatnonzero(steps <= 0)[0])
         raise BadInput(f"{path}, line {i + 3}: t = {t[i + 1]:g} does not increase (previous row t = {t[i]:g}); rows must be in time order")
-    if t[0] < -1e-9:
-        raise BadInput(f"{path}, line 2: t = {t[0]:g} < 0; angle times start at 0, when plate 4 leaves the star")
+    # Frames from before plate 4 left (t < 0) are outside the model's trial; keep t >= 0 only.
+    keep = t >= -1e-9
+    if not keep.any():
+        raise BadInput(f"{path}: every t is < 0; angle times count from 0, when plate 4 leaves the star")
+    t, angles = np.maximum(t[keep], 0.0), angles[keep]
     if np.all(np.isnan(angles)):
         raise BadInput(f"{path}: every theta1/theta2 cell is empty; nothing was tracked")
 
