@@ -113,3 +113,16 @@ def test_report_and_first_look_on_the_pilot_log(pilot_log, tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "first look done" in done.stdout and "dropped:" in done.stdout
+
+
+def test_plate_centred_offsets_agree_with_the_hit_resolver(pilot_log):
+    """Offsets rebuilt from the drawn frames (/target/shapes, interpolated to each shot's trial time)
+    give the distance to the plate edge that the platform's hit resolver logged, independently."""
+    from motorlab_analysis.summary import hit_offsets
+
+    offsets = hit_offsets(load_session(pilot_log))
+    assert len(offsets) >= 5
+    edge = offsets["r_px"] - offsets["radius"]
+    np.testing.assert_allclose(edge, offsets["miss_distance_px"], atol=0.5)
+    hits = offsets[offsets["hit"]]
+    assert (hits["r_over_radius"] <= 1.0).all()
