@@ -176,11 +176,10 @@ def diagnose(
     # Baseline (no parameters: its RMS on every trial is already held-out).
     base_pred = sim.run([(i, base) for i in range(data.n_trials)])
     base_res = [data.residuals(i, base_pred[i]) for i in range(data.n_trials)]
-    b_raw_all, b_raw_per = _rms(base_res)
-    b_all, b_per = b_raw_all, b_raw_per
+    b_raw_all, b_raw_per = _rms(base_res)  # as heard; the held-out score below calibrates event times
     none_ext = next((e for e in extensions if not e.parameters), None)
     fitted = [e for e in extensions if e.parameters]
-    baseline = Candidate(none_ext.name if none_ext else "none", 0, {}, b_all, dict(zip(outputs, b_per)), list(base_pred))
+    baseline = Candidate(none_ext.name if none_ext else "none", 0, {}, b_raw_all, dict(zip(outputs, b_raw_per)), list(base_pred))
 
     # Coarse grid: per trial costs, so every fold picks its own start from its training trials only.
     grid = fitting.coarse_costs(sim, data, fitted, base, f_scale)
@@ -199,7 +198,7 @@ def diagnose(
         tick(f"fitting ({n_pending} of {len(problems)} fits running)", 2 + min(it, 14))
 
     fitting.fit_batched(sim, data, problems, starts, on_iteration=lm_tick)
-    tick("held-out predictions", 17)
+    tick("held-out predictions", 16)
 
     # Held-out predictions: each fold's fit predicts the trials it did not see,
     # after calibrating only those trials' heard event times (shared parameters fixed).
@@ -208,7 +207,9 @@ def diagnose(
         ext_name, f_idx = p.tag
         if f_idx:
             items += [(int(i), p.extension, p.shared(p.x)) for i in folds[f_idx - 1]]
-    preds = calibrated_predictions(sim, data, base, items, f_scale, sigma, timing_prior_s)
+    preds = calibrated_predictions(
+        sim, data, base, items, f_scale, sigma, timing_prior_s, on_iteration=lambda it, n: tick(f"held-out trials: calibrating heard times ({n} left)", 16 + min(it, 8) / 8)
+    )
     held_pred: dict[str, list] = {e.name: [None] * data.n_trials for e in fitted}
     base_pred = preds[: data.n_trials]
     for (i, ext, _), pr in zip(items[data.n_trials :], preds[data.n_trials :]):
