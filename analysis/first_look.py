@@ -88,9 +88,12 @@ if len(hits) and "latency_s" in hits.columns:
 
 # %% [markdown]
 # ## The target's motion with the shots (paper Figs. 5-7) and the plate paths (Fig. 10)
+# Dashed: the Death Star model with each plate leaving 0.1 s after its hit. The
+# target as run can only drop a plate once the camera has reported the hit,
+# so the gap between the curves is what the sensor latency changed.
 
 # %%
-fig_angles = figures.plot_angles(data) if len(data.state) else None
+fig_angles = figures.plot_angles(data, model=True) if len(data.state) else None
 figures.show(fig_angles)
 
 # %%

@@ -82,12 +82,48 @@ def angle_columns(state: pd.DataFrame) -> list[str]:
     return sorted(c for c in state.columns if re.fullmatch(r"theta\d*", c))
 
 
-def plot_angles(data: SessionData, session: str | None = None, trial_index: int | None = None) -> Figure:
+def deathstar_model(data: SessionData, session: str, trial_index: int, t: np.ndarray,
+                    departures: np.ndarray | None = None) -> np.ndarray | None:
+    """The Death Star EOM (deathstar.dynamics, the one the target runs) for this trial's logged
+    parameters and plate hits, each plate leaving ``shot_to_departure_s`` after its hit (or at the
+    given ``departures``, 5 trial times, inf = never), sampled at trial times ``t`` -> (M, 4).
+    None when the trial's target is not the Death Star.
+
+    The target as run departs a plate only when the hit has *arrived* (camera latency), so the
+    difference from this curve is the motion the latency changed.
+    """
+    trials = data.trials
+    prepare = trials[(trials["session"] == session) & (trials["trial_index"] == trial_index) & (trials["event"] == "prepare")]
+    if prepare.empty or prepare.get("params_target", pd.Series(["?"])).iloc[-1] != "deathstar":
+        return None
+    from deathstar import dynamics  # analysis -> plugins: allowed; only needed for this overlay
+
+    row = prepare.iloc[-1]
+    given = {name: float(row[f"params_target_params_{name}"]) for name in dynamics.StarParams.names()
+             if pd.notna(row.get(f"params_target_params_{name}", np.nan))}
+    params = dynamics.StarParams.from_mapping(given)
+    star0 = np.radians(float(row.get("params_target_params_initial_star_deg", 0.0) or 0.0))
+    hinge0 = np.radians(float(row.get("params_target_params_initial_hinge_deg", 0.0) or 0.0))
+    shots = _trial_rows(shot_table(data), session, trial_index)
+    hits = [(max(float(s.t_trial), 0.0), int(s.plate)) for s in shots.itertuples() if s.hit and np.isfinite(s.plate)]
+    if departures is None:
+        departures = dynamics.departure_times(hits, float(params.shot_to_departure_s), first_at_zero=False)
+    departures = np.asarray(departures, float)
+    schedule = dynamics.PlateSchedule(departures[None, :], np.array([float(params.departure_time)]))
+    x0 = np.array([star0, 0.0, np.pi / 2 + hinge0, 0.0])
+    return dynamics.simulate(np.asarray(t, float), schedule, params, x0=x0)[0]
+
+
+def plot_angles(data: SessionData, session: str | None = None, trial_index: int | None = None,
+                model: bool = False) -> Figure:
     """The target's angles (Death Star: star theta1, hinge theta2) against trial time, shots as
     circles (Figs. 5-7).
 
     Lines are labelled with the state variable (``theta1``); the shot markers (``theta1 shots``)
     sit on the logged curves at the shots' trial times (linear interpolation between steps).
+    With ``model``, dashed ``theta1 model`` / ``theta2 model`` lines add the Death Star EOM for
+    the same parameters with each plate leaving at its hit + shot_to_departure_s
+    (:func:`deathstar_model`), as the paper sets model against measured motion.
     """
     session, trial_index = pick_trial(data, session, trial_index)
     state = _trial_rows(data[STATE], session, trial_index)
@@ -105,6 +141,11 @@ def plot_angles(data: SessionData, session: str | None = None, trial_index: int 
         ax.plot(t, y, color=colour, label=name)
         ts = shots["t_trial"].to_numpy(float)
         ax.plot(ts, np.interp(ts, t, y), "o", mfc="none", color=colour, ms=8, label=f"{name} shots")
+    if model and len(t) and set(names) >= {"theta1", "theta2"}:
+        x = deathstar_model(data, session, trial_index, t)
+        if x is not None:
+            for name, column, colour in (("theta1", 0, PLATE_COLOURS[0]), ("theta2", 2, PLATE_COLOURS[1])):
+                ax.plot(t, x[:, column], "--", color=colour, lw=1, label=f"{name} model")
     ax.set_xlabel("trial time (s)")
     ax.set_ylabel("angle (rad)")
     ax.set_title(f"Target angles with shots: {_title(data, session, trial_index)}")

@@ -55,7 +55,7 @@ def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool 
             for sid, trial in chosen:
                 stem = f"{_safe(sid)}_trial{trial}"
                 if figures.angle_columns(data.state):
-                    png(f"angles_{stem}", figures.plot_angles(data, sid, trial))
+                    png(f"angles_{stem}", figures.plot_angles(data, sid, trial, model=True))
                 if not data.shapes.empty:
                     png(f"plates_{stem}", figures.plot_plate_trajectories(data, sid, trial))
     if not data.shapes.empty:

@@ -93,3 +93,18 @@ def test_unknown_trial_is_bad_input(data):
 
     with pytest.raises(BadInput, match="valid trials"):
         figures.plot_angles(data, trial_index=99)
+
+
+def test_model_overlay_is_the_eom_for_the_logged_parameters(data, scripted):
+    """With the fixture's own departures the overlay must reproduce the logged motion (same EOM,
+    parameters read back from the prepare event); with the default (hit + delay) it differs."""
+    _, truth = scripted
+    trial = truth.trials[2]  # b1 = 2.0: a parameter that differs from Table 1
+    ax = figures.plot_angles(data, trial_index=trial.index, model=True).axes[0]
+    t, logged = _line(ax, "theta1")
+    hits = [(s.t_trial, s.plate) for s in trial.shots if s.plate is not None]
+    departures = dynamics.departure_times(hits, 0.1)  # how the fixture made its motion
+    x = figures.deathstar_model(data, data.sessions["session"][0], trial.index, t, departures=departures)
+    np.testing.assert_allclose(x[:, 0], logged, atol=1e-6)
+    _, model = _line(ax, "theta1 model")
+    assert np.max(np.abs(model - logged)) > 1e-3  # the fixture drops plate 4 at t = 0, the model at its hit + 0.1 s

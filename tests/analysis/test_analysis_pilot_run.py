@@ -126,3 +126,18 @@ def test_plate_centred_offsets_agree_with_the_hit_resolver(pilot_log):
     np.testing.assert_allclose(edge, offsets["miss_distance_px"], atol=0.5)
     hits = offsets[offsets["hit"]]
     assert (hits["r_over_radius"] <= 1.0).all()
+
+
+def test_model_with_the_applied_departures_reproduces_the_run(pilot_log):
+    """The target logs when each plate really left (departures_1..5); the analysis model fed those
+    times and the logged parameters must reproduce the motion the platform ran."""
+    from motorlab_analysis import figures
+
+    data = load_session(pilot_log)
+    session, trial = figures.pick_trial(data)
+    state = data.state[(data.state["session"] == session) & (data.state["trial_index"] == trial)]
+    departures = state[[f"departures_{i}" for i in range(1, 6)]].iloc[-1].fillna(np.inf).to_numpy(float)
+    assert np.isfinite(departures).sum() >= 2
+    x = figures.deathstar_model(data, session, trial, state["t_trial"].to_numpy(float), departures=departures)
+    np.testing.assert_allclose(x[:, 0], state["theta1"], atol=1e-8)  # measured: ~1e-11 rad
+    np.testing.assert_allclose(x[:, 2], state["theta2"], atol=1e-8)
