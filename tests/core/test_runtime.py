@@ -238,3 +238,24 @@ def test_a_diverging_target_aborts_its_trial_with_the_reason(tmp_path, example_p
     res = runner.run()
     assert res.trials[0].status == "aborted" and "state.omega is not finite" in res.trials[0].reason
     assert res.trials[1].status == "end" and res.trials[1].outcome["all_down"]
+
+
+def test_a_sensor_that_cannot_be_configured_is_bad_input_and_leaves_no_log(tmp_path, capsys, example_plugin, data_root):
+    proto = tmp_path / "p.yaml"
+    proto.write_text((data_root / "swinging_stall.yaml").read_text())
+    from motorlab import testing
+
+    # the protocol is valid; the device is what refuses (as a camera that is not plugged in would)
+    orig = testing.ScriptedHitSensor.configure
+
+    def refuse(self, settings, context):
+        raise OSError("no camera at /dev/video0")
+
+    testing.ScriptedHitSensor.configure = refuse
+    try:
+        rc = cli_main(["run", str(proto), "--out", str(tmp_path), "--no-realtime"])
+    finally:
+        testing.ScriptedHitSensor.configure = orig
+    err = capsys.readouterr().err
+    assert rc == 2 and "could not be configured" in err and "/dev/video0" in err
+    assert not list(tmp_path.rglob("*.mcap")), "a session that never started leaves no log to block the next run"

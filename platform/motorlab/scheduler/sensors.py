@@ -47,7 +47,12 @@ class SensorHub:
         except Exception as exc:
             raise PluginError(f"sensor plugin {name!r}: constructing {cls!r} failed: {type(exc).__name__}: {exc}") from exc
         merged = {**defaults(getattr(cls, "settings", ())), **dict(settings or {})}
-        sensor.configure(merged, context)
+        try:
+            sensor.configure(merged, context)
+        except PluginError:
+            raise
+        except Exception as exc:  # wrong settings or a missing device: the user must act, not a crash of ours
+            raise PluginError(f"sensor plugin {name!r} could not be configured: {type(exc).__name__}: {exc}") from exc
         self.entries.append(_Entry(name, sensor, merged))
 
     def start(self) -> None:

@@ -122,11 +122,31 @@ class SessionRunner:
         # frame loop (measured: 3-5 % dropped frames on a loaded machine instead of ~0.1 %).
         prio = request_realtime_priority() if cfg.realtime else "normal priority (--no-realtime)"
         clock = SessionClock()
+        view = TargetView()
+        ctx = SensorContext(
+            clock=clock, projector_size=cfg.projector_size, seed=cfg.seed, target_view=view, trial_time_s=view.trial_time_s, calibration=cfg.calibration
+        )
+        hub = SensorHub(None, stall_s=cfg.stall_s, clock=clock)  # type: ignore[arg-type]  # log attached below
+        display = None
+        # Plugins and the window first: if one fails (unknown plugin, no camera), no empty log is left
+        # behind to block the next `platform run`.
+        try:
+            for name in sorted({str(t.target) for t in trials}):
+                self._target(name)
+            for name, settings in sensors:
+                hub.add(name, registry.load("sensor", name), settings, ctx)
+            display = Display(cfg.projector_size, cfg.fullscreen, title=f"{cfg.study} - {cfg.participant}", headless=cfg.headless)
+        except BaseException:
+            if display is not None:
+                display.close()
+            if cfg.realtime:
+                drop_realtime_priority()
+            raise
+        self.headless = os.environ.get("SDL_VIDEODRIVER") == "dummy"
         log = SessionLog(cfg.out_path, threaded=cfg.threaded_log)
+        hub.log = log
         results: list[TrialResult] = []
         status = "error"
-        hub = SensorHub(log, stall_s=cfg.stall_s, clock=clock)
-        display = None
         rig = None
         try:
             log.metadata(
@@ -175,15 +195,6 @@ class SessionRunner:
                 clock.now_ns(),
             )
             log.checkpoint()
-
-            view = TargetView()
-            ctx = SensorContext(
-                clock=clock, projector_size=cfg.projector_size, seed=cfg.seed, target_view=view, trial_time_s=view.trial_time_s, calibration=cfg.calibration
-            )
-            for name, settings in sensors:
-                hub.add(name, registry.load("sensor", name), settings, ctx)
-            display = Display(cfg.projector_size, cfg.fullscreen, title=f"{cfg.study} - {cfg.participant}", headless=cfg.headless)
-            self.headless = os.environ.get("SDL_VIDEODRIVER") == "dummy"
             pacer = FramePacer(clock, cfg.frame_rate_hz)
             rig = Rig(clock, display, pacer, log, hub, view)
             self._warm_up(rig, trials)
