@@ -27,11 +27,16 @@ def tracked_24(video_24):
     return _track(video_24)
 
 
+@pytest.fixture(scope="module")
+def tracked_24_shaky(video_24_shaky):
+    return _track(video_24_shaky)
+
+
 def _errors(result, truth, col):
     return result.frames[col].to_numpy() - truth[col].to_numpy()
 
 
-@pytest.mark.parametrize("which", ["240", "24"])
+@pytest.mark.parametrize("which", ["240", "24", "24_shaky"])
 def test_angle_rms_error_within_two_hundredths_of_a_radian(which, request):
     rv = request.getfixturevalue(f"video_{which}")
     _, result = request.getfixturevalue(f"tracked_{which}")
@@ -44,7 +49,7 @@ def test_angle_rms_error_within_two_hundredths_of_a_radian(which, request):
         assert rms <= 0.02, f"{which} fps {col}: RMS error {rms:.4f} rad"
 
 
-@pytest.mark.parametrize("which", ["240", "24"])
+@pytest.mark.parametrize("which", ["240", "24", "24_shaky"])
 def test_gross_occlusions_are_flagged_not_passed_on(which, request):
     rv = request.getfixturevalue(f"video_{which}")
     _, result = request.getfixturevalue(f"tracked_{which}")
@@ -81,3 +86,25 @@ def test_geometry_matches_the_rendered_scene(video_240, tracked_240):
     assert abs(g.pivot_v - video_240.pivot_px[1]) < 1.5
     assert abs(g.L2_px / px_per_m - 0.80) < 0.03
     assert abs(g.L1_px / px_per_m - 0.73) < 0.03
+
+
+@pytest.mark.parametrize("which, median_px, p99_px", [("240", 0.5, 1.5), ("24", 0.8, 3.5)])
+def test_hub_centre_is_where_the_star_centre_was_rendered(which, median_px, p99_px, request):
+    """Pixel-level check of the star centre (before shake removal) on frames where the star is visible.
+
+    Not on the shaky video: there the whole image moves by pixels within one
+    exposure, so any blob's blur centroid and the mid-exposure truth differ
+    (for the anchors as much as for the star, so the angles stay right).
+    At 23.976 fps the long exposure blurs the edges of the colour masks more
+    (and H.264 keeps colour at half resolution), hence the looser bounds;
+    a hub found in a blurred arm instead (the bug this guards) is ~8 px off.
+    """
+    rv = request.getfixturevalue(f"video_{which}")
+    _, result = request.getfixturevalue(f"tracked_{which}")
+    visible = (rv.truth.star_visible > 0.95).to_numpy()
+    du = (result.frames.star_u - rv.truth.star_u).to_numpy()[visible]
+    dv = (result.frames.star_v - rv.truth.star_v).to_numpy()[visible]
+    dist = np.hypot(du, dv)
+    dist = dist[np.isfinite(dist)]
+    assert np.median(dist) < median_px
+    assert np.percentile(dist, 99) < p99_px

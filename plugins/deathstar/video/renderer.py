@@ -58,7 +58,7 @@ class RenderSettings:
 @dataclass
 class RenderedVideo:
     path: Path
-    truth: pd.DataFrame  # per frame: frame, tau, t, theta1, theta2, star_visible, arm_visible
+    truth: pd.DataFrame  # per frame: frame, tau, t, theta1, theta2, star/arm_visible, true pixel positions of star centre and anchors
     shot_times_video_s: np.ndarray  # when each shot is heard, seconds from the first frame
     departure_video_s: float  # tau of t = 0
     fps: float
@@ -399,8 +399,13 @@ def render_trial(
                 mk = mask_of(tau_k, key)
                 n_px = mk.sum()
                 vis[key] = float(1.0 - occl_mid[mk].sum() / n_px) if n_px else 0.0
-            rows.append((k, tau_k, tau_k - tau0, float(st[0]), float(st[2]), vis["star"], vis["arm"]))
+            # Where the star centre and the anchors really are in this frame (shaken camera).
+            m_k = scene.matrix(tau_k)
+            su, sv = _to_px(m_k, -L2 * math.cos(st[2]), -L2 * math.sin(st[2]))
+            (a0u, a1u), (a0v, a1v) = _to_px(m_k, np.array([a[0] for a in anchors]), np.array([a[1] for a in anchors]))
+            rows.append((k, tau_k, tau_k - tau0, float(st[0]), float(st[2]), vis["star"], vis["arm"], float(su), float(sv), float(a0u), float(a0v), float(a1u), float(a1v)))
         writer.write_audio(audio)
-    truth = pd.DataFrame(rows, columns=["frame", "tau", "t", "theta1", "theta2", "star_visible", "arm_visible"])
+    truth = pd.DataFrame(rows, columns=["frame", "tau", "t", "theta1", "theta2", "star_visible", "arm_visible",
+                                        "star_u", "star_v", "anchor0_u", "anchor0_v", "anchor1_u", "anchor1_v"])
     pivot = _to_px(np.array([[scene.scale, 0, scene.cx], [0, -scene.scale, scene.cy]]), 0.0, 0.0)
     return RenderedVideo(out_path, truth, shot_taus, tau0, s.fps, scene.scale, (float(pivot[0]), float(pivot[1])))

@@ -76,14 +76,25 @@ def hub_centre(mask: np.ndarray) -> tuple[float, float]:
     """Centre of the star's hub: the thickest part of its blob (mask cropped to the blob's box).
 
     Not the blob's centroid: each plate hides the end of its arm, so the
-    blob's centroid moves every time a plate leaves. The hub is the only
-    place far (in distance-transform terms) from every edge; the pixels
-    deeper than half the maximum depth form a disc around its centre, and
-    their depth-weighted centroid is that centre to a fraction of a pixel.
+    blob's centroid moves every time a plate leaves. The hub is the deepest
+    place (in distance-transform terms) near that centroid; the pixels deeper
+    than half that depth, connected to it, form a disc around the hub's
+    centre, and their depth-weighted centroid is that centre to a fraction
+    of a pixel. "Near the centroid" matters at low frame rates: a fast-spinning
+    arm blurs into a wedge that can be as thick as the hub.
     """
     depth = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)
-    weights = np.where(depth >= 0.5 * depth.max(), depth, 0.0)
-    mo = cv2.moments(weights.astype(np.float32))
+    mo = cv2.moments(mask, binaryImage=True)
+    cu, cv_ = mo["m10"] / mo["m00"] + 1, mo["m01"] / mo["m00"] + 1
+    w = max(3, int(0.15 * max(mask.shape)))
+    u0, v0 = max(0, int(cu) - w), max(0, int(cv_) - w)
+    near = depth[v0 : int(cv_) + w + 1, u0 : int(cu) + w + 1]
+    pv, pu = np.unravel_index(int(np.argmax(near)), near.shape)
+    peak = (pv + v0, pu + u0)
+    core = (depth >= 0.5 * depth[peak]).astype(np.uint8)
+    _, labels = cv2.connectedComponents(core)
+    weights = np.where(labels == labels[peak], depth, 0.0).astype(np.float32)
+    mo = cv2.moments(weights)
     return mo["m10"] / mo["m00"] - 1, mo["m01"] / mo["m00"] - 1
 
 
@@ -278,6 +289,8 @@ def track(
         "theta2": np.where(good, th2, np.nan),
         "theta1_raw": th1_w,
         "theta2_raw": th2_w,
+        "star_u": df.star_u.to_numpy(),  # measured hub centre, image pixels (before shake removal)
+        "star_v": df.star_v.to_numpy(),
         "rejected": reason,
     })
     counts = {k: int((reason == k).sum()) for k in sorted(set(reason) - {""})}
