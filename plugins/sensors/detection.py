@@ -109,6 +109,8 @@ class Spot:
     other_end: tuple[float, float] | None = None  # a streak's end that was not chosen as start
     saturated: bool = False
     position_sd_px: float = 0.1  # centroid noise propagated from the per-pixel background spread
+    motion_px: float = 0.0  # smear length estimated from the second moments (0 for a round dot)
+    axis: tuple[float, float] = (1.0, 0.0)  # unit vector of the major axis
 
     def distance_to(self, x: float, y: float) -> float:
         """Distance from a point to this spot (to the segment, for a streak)."""
@@ -427,9 +429,12 @@ class SpotDetector:
         disc = np.sqrt(max(tr * tr / 4 - det, 0.0))
         lmax, lmin = tr / 2 + disc, max(tr / 2 - disc, 1e-6)
         length = np.sqrt(12.0 * lmax)  # a uniform segment of length L has variance L^2/12
+        axis = np.array([cxy, lmax - cxx]) if abs(cxy) > 1e-9 else (np.array([1.0, 0.0]) if cxx >= cyy else np.array([0.0, 1.0]))
+        axis = axis / np.linalg.norm(axis)
+        # A dot smeared over L px: variance along = PSF^2 + L^2/12, across = PSF^2.
+        spot.motion_px = float(np.sqrt(12.0 * max(lmax - lmin, 0.0)))
+        spot.axis = (float(axis[0]), float(axis[1]))
         if length >= cfg.streak_min_length_px and np.sqrt(lmax / lmin) >= cfg.streak_min_elongation:
-            axis = np.array([cxy, lmax - cxx]) if abs(cxy) > 1e-9 else (np.array([1.0, 0.0]) if cxx >= cyy else np.array([0.0, 1.0]))
-            axis = axis / np.linalg.norm(axis)
             ends = _streak_ends(w, xa, ya, (cx, cy), axis, length)
             if ends is not None:
                 (sx, sy), (ex, ey), L = ends

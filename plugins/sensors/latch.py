@@ -4,7 +4,11 @@ separated by at least one dark frame are two hits.
 
 A *track* is a spot seen in consecutive processed frames within
 ``radius_px`` of where it was (for a streak: within ``radius_px`` of the
-streak segment, so the recoil smear continues the pulse that started it).
+streak segment, or of the path the smear is predicted to take while the
+shutter is closed, so the recoil smear continues the pulse that started
+it). In the first frames of a pulse, when recoil throws the dot furthest,
+the radius is ``recoil_radius_px``: two lasers firing within a frame of each
+other that close together would be taken for one (a known limit).
 A track ends after ``gap_frames`` processed frames without it. Frames the
 source dropped (index jumps) and frames the illumination guard suppressed
 do not count as dark: we did not see them, so we cannot say the laser was
@@ -21,6 +25,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .detection import Detections, Spot
 from .frames import Frame, exposure_midpoint_ns
 
@@ -31,6 +37,8 @@ class LatchConfig:
     gap_frames: int = 1  # processed frames without the spot that end a pulse
     hold_frames: int = 4  # a track this long is a held laser: emit now, stay latched
     latency_s: float = 0.0  # calibrated round trip subtracted from every onset
+    max_lead_px: float = 150.0  # furthest a recoil smear is followed across the closed shutter
+    recoil_radius_px: float = 60.0  # radius for the frame after a pulse's first (or second) frame
 
 
 @dataclass
@@ -74,6 +82,7 @@ class _Track:
     dark: int = 0
     emitted: bool = False
     obs: list = field(default_factory=list)
+    lead: list | None = None  # segments ((x0, y0), (x1, y1)) along which a smear may reappear next frame
 
 
 class HitLatch:
@@ -91,21 +100,28 @@ class HitLatch:
 
     def update(self, spots: list[Spot], frame: Frame) -> list[Hit]:
         cfg = self.config
+        prev_index = self._last_index
         self._note_period(frame)
         seen = getattr(spots, "status", "ok") == "ok"
         t_mid = exposure_midpoint_ns(frame)
         unmatched = list(spots)
         # Greedy nearest association, tracks first so a held laser keeps its track.
         for tr in self._tracks:
-            best, best_d = None, cfg.radius_px
+            # A pulse that has just begun and was lit in the previous frame may
+            # jump far with recoil; a laser cannot go dark and fire again in
+            # between, so only a second laser could be that close that soon.
+            just_fired = tr.n_frames <= 2 and tr.last_index == prev_index
+            best, best_d = None, max(cfg.radius_px, cfg.recoil_radius_px) if just_fired else cfg.radius_px
             for s in unmatched:
-                d = s.distance_to(tr.last_x, tr.last_y)
+                d = _distance(s, tr)
                 if d <= best_d:
                     best, best_d = s, d
             if best is not None:
                 unmatched.remove(best)
                 x, y = _leading_point(best, tr.last_x, tr.last_y)
+                near = (best.x, best.y) if (x, y) == best.other_end else (best.other_end or (best.x, best.y))
                 tr.last_x, tr.last_y, tr.last_index = x, y, frame.index
+                tr.lead = self._lead(best, near, (x, y), frame)
                 tr.n_frames += 1
                 tr.dark = 0
                 if not best.is_streak:  # a recoil smear is not where the shooter aimed
@@ -113,10 +129,10 @@ class HitLatch:
             elif seen:
                 tr.dark += 1
         for s in unmatched:
+            far = s.other_end or (s.x, s.y)
             self._tracks.append(
-                _Track(first=s, first_frame=frame, last_x=(s.other_end or (s.x, s.y))[0],
-                       last_y=(s.other_end or (s.x, s.y))[1], last_index=frame.index,
-                       obs=[(t_mid, s.x, s.y, s.position_sd_px)])
+                _Track(first=s, first_frame=frame, last_x=far[0], last_y=far[1], last_index=frame.index,
+                       obs=[(t_mid, s.x, s.y, s.position_sd_px)], lead=self._lead(s, (s.x, s.y), far, frame))
             )
         hits: list[Hit] = []
         keep = []
@@ -150,6 +166,30 @@ class HitLatch:
 
     # -- internals --------------------------------------------------------------
 
+    def _lead(self, s: Spot, near, far, frame: Frame):
+        """A smear moving ``length`` px during the exposure keeps moving while
+        the shutter is closed, so next frame it reappears beyond its far end:
+        predict how far (x1.5 for a margin, at most ``max_lead_px``)."""
+        if frame.exposure_s <= 0:
+            return None
+        period = self.frame_period_s() or frame.exposure_s
+        gap = max(period - frame.exposure_s, 0.0)
+        cap = self.config.max_lead_px
+        if s.is_streak and s.length_px > 0:
+            reach = min(1.5 * s.length_px * gap / frame.exposure_s, cap)
+            dx, dy = far[0] - near[0], far[1] - near[1]
+            L = math.hypot(dx, dy)
+            if L == 0 or reach <= 0:
+                return None
+            return [(far, (far[0] + dx / L * reach, far[1] + dy / L * reach))]
+        if s.motion_px >= 3.0:
+            # a short smear, direction unknown: either way along its axis
+            half = min(s.motion_px / 2 + 1.5 * s.motion_px * gap / frame.exposure_s, cap)
+            ux, uy = s.axis
+            cx, cy = s.centroid
+            return [((cx, cy), (cx + ux * half, cy + uy * half)), ((cx, cy), (cx - ux * half, cy - uy * half))]
+        return None
+
     def _note_period(self, frame: Frame) -> None:
         if self._last_arrival is not None and self._last_index is not None and frame.index > self._last_index:
             dt = (frame.t_arrival_ns - self._last_arrival) / (frame.index - self._last_index)
@@ -179,6 +219,18 @@ class HitLatch:
             latency_s=self.config.latency_s,
             track=list(tr.obs),
         )
+
+
+def _distance(s: Spot, tr: _Track) -> float:
+    """Spot to track: to its last position, or to the path a smear is predicted to take."""
+    d = s.distance_to(tr.last_x, tr.last_y)
+    for (ax, ay), (bx, by) in tr.lead or ():
+        for u in _LEAD_SAMPLES:
+            d = min(d, s.distance_to(ax + u * (bx - ax), ay + u * (by - ay)))
+    return d
+
+
+_LEAD_SAMPLES = np.linspace(0.0, 1.0, 9)[1:]
 
 
 def _leading_point(s: Spot, x: float, y: float) -> tuple[float, float]:
