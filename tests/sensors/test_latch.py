@@ -115,3 +115,13 @@ def test_refined_multi_frame_pulse_is_more_accurate_than_its_first_frame():
                     assert h.n_frames == 3 and h.uncertainty_px < 0.25
     assert len(e_ref) == len(e_plain) >= 95
     assert np.mean(e_ref) < 0.85 * np.mean(e_plain)  # measured 0.75-0.77: pixel-phase bias does not average out
+
+
+def test_recoil_jump_right_after_onset_is_the_same_pulse_but_not_after_a_dark_frame():
+    a, b = (300.0, 200.0, 40.0, 1.3), (300.0, 160.0, 40.0, 1.3)  # 40 px apart: beyond radius_px (25)
+    hits, _ = run({20: [a], 21: [b]})
+    assert len(hits) == 1 and hits[0].n_frames == 2 and abs(hits[0].y - 200) < 0.3
+    hits, _ = run({20: [a], 22: [b]})  # a dark frame between: two shots
+    assert [round(h.y) for h in hits] == [200, 160]
+    hits, _ = run({20: [a], 21: [(420.0, 200.0, 40.0, 1.3)]})  # 120 px away: another laser
+    assert len(hits) == 2
