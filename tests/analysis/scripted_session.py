@@ -196,6 +196,12 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
             shapes = [{"id": f"plate{i}", "x": float(px[0, i - 1]), "y": float(py[0, i - 1]),
                        "radius": PLATE_RADIUS_PX, "active": i not in gone} for i in range(1, 6)]
             put("/target/shapes", {"trial_index": trial.index, "t": v, "shapes": shapes}, trial.t_motion_s + v)
+            frame = int(round((trial.t_motion_s + v) * FRAME_HZ))
+            late = frame % 45 == 44  # a scripted dropped frame now and then: two periods long
+            flip_ns = int(round((trial.t_motion_s + v) * NS))
+            put("/render/frames", {"frame": frame, "t_flip_ns": flip_ns, "t_deadline_ns": flip_ns - 100_000,
+                                   "interval_ns": int(NS / FRAME_HZ) * (2 if late else 1), "dropped": late,
+                                   "trial_index": trial.index}, trial.t_motion_s + v)
         else:
             shot = trial.shots[v]
             s = at[shot.t_trial]

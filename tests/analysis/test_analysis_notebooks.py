@@ -60,5 +60,7 @@ def test_first_look_in_a_jupyter_kernel_on_the_newest_log_under_runs(scripted, t
     assert f"log: {runs / 'P01.mcap'}" in text
     n_shots = sum(len(t.shots) for t in truth.trials)
     assert f"trials: {len(truth.trials)}," in text and f"shots: {n_shots}," in text
+    dropped = sum(m["dropped"] for _, m in truth.logged["/render/frames"])
+    assert dropped > 0 and f"frames: {len(truth.logged['/render/frames'])}, dropped: {dropped}," in text
     assert sum("image/png" in o.get("data", {}) for o in outputs) == 3  # angles, plate paths, hit offsets
     assert "first look done" in text

@@ -105,14 +105,10 @@ def test_summary_agrees_with_the_schedulers_own_outcome(pilot_log):
         assert row.activator_delay_s == pytest.approx(row.param_activator_delay_s, abs=0.03)  # one frame at 60 Hz
 
 
-def test_report_and_first_look_on_the_pilot_log(pilot_log, tmp_path):
+def test_report_on_the_pilot_log(pilot_log, tmp_path):
     written = write_report([pilot_log], tmp_path / "report")
     assert {p.name for p in written} >= {"trials.csv", "aggregates.csv", "hit_offsets.png", "splits_by_condition.png"}
-    env = {**os.environ, "MOTORLAB_LOG": str(pilot_log), "MPLBACKEND": "Agg"}
-    done = subprocess.run([sys.executable, str(REPO / "analysis" / "first_look.py")], env=env, cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert "first look done" in done.stdout and "dropped:" in done.stdout
+    assert any(p.name.startswith("angles_") for p in written)
 
 
 def test_plate_centred_offsets_agree_with_the_hit_resolver(pilot_log):
