@@ -17,6 +17,7 @@ Several logs (or a directory of them) concatenate, with ``session`` and
 
 from __future__ import annotations
 
+import os
 import re
 import warnings
 from dataclasses import dataclass, field
@@ -344,8 +345,6 @@ def logs_from_env(var: str, runs_dir: str | Path = "runs", newest_only: bool = F
     else those under ``runs_dir`` (relative to the working directory or the repository root):
     the newest one if ``newest_only``, else all. Used by the notebooks in ``analysis/``.
     """
-    import os
-
     value = os.environ.get(var, "").strip()
     if value:
         return [Path(p) for p in value.split(os.pathsep) if p]

@@ -14,7 +14,6 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 from motorlab.errors import BadInput
 from motorlab_analysis import load_session
-from motorlab_analysis.decoding import JsonDecoderFactory
 
 NS = 1_000_000_000
 
@@ -206,3 +205,13 @@ def test_a_copy_of_a_log_is_loaded_once(scripted, tmp_path):
         data = load_session(folder)
     assert list(data.sessions["path"]) == [str(folder / "session-1.recovered.mcap")]
     assert len(data.hits) == len(truth.logged["/hits"])
+
+
+def test_json_decoder_factory_plugs_into_mcaps_reader(scripted):
+    from motorlab_analysis.decoding import JsonDecoderFactory
+
+    path, truth = scripted
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[JsonDecoderFactory()])
+        decoded = [(m.log_time, obj) for _, c, m, obj in reader.iter_decoded_messages(topics=["/hits"], log_time_order=False)]
+    assert decoded == truth.logged["/hits"]
