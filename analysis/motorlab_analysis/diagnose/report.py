@@ -34,8 +34,8 @@ def print_summary(diagnosis: Diagnosis, console) -> None:
     console.print(f"[bold]Dataset[/] {d.dataset.path}  ({n} trials, {d.dataset.fps:g} fps)")
     console.print(
         f"  noise sigma {d.noise.sigma * 1e3:.1f} mrad (robust, model-free); {d.noise.gap_fraction:.1%} gaps\n"
-        f"  {d.noise.outlier_fraction:.1%} of samples rejected as outliers (> {OUTLIER_K:g} MAD sigmas from a local fit "
-        f"to their neighbours; the same samples for every model)"
+        f"  {d.noise.outlier_fraction:.1%} of samples rejected as outliers (> {OUTLIER_K:g} MAD sigmas from a local fit; "
+        f"the same samples for every model)"
     )
     bh = d.baseline_as_heard
     console.print(
