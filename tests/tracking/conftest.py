@@ -16,6 +16,12 @@ SHOTS = [(-0.1, 4), (0.35, 1), (0.7, 5), (1.0, 2), (1.3, 3)]
 
 
 @pytest.fixture(scope="session")
+def shots():
+    """The shot string of ``video_240`` and ``video_24``."""
+    return list(SHOTS)
+
+
+@pytest.fixture(scope="session")
 def video_240(tmp_path_factory):
     """240 fps with shake, smoke, hulls, blur and one dense smoke puff right over the star."""
     path = tmp_path_factory.mktemp("v240") / "trial.mkv"

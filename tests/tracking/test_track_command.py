@@ -11,21 +11,18 @@ import yaml
 
 from motorlab.cli import main as platform
 
-from .conftest import SHOTS
-
-ORDER = ",".join(str(p) for _, p in SHOTS)
-
 
 @pytest.fixture(scope="module")
-def tracked_dir(video_24, tmp_path_factory):
+def tracked_dir(video_24, shots, tmp_path_factory):
     folder = tmp_path_factory.mktemp("ds")
-    rc = platform(["track", str(video_24.path), "-o", str(folder / "trial01.csv"), "--order", ORDER, "--start-dataset",
+    order = ",".join(str(p) for _, p in shots)
+    rc = platform(["track", str(video_24.path), "-o", str(folder / "trial01.csv"), "--order", order, "--start-dataset",
                    "--preview", str(folder / "preview.png")])
     assert rc == 0
     return folder
 
 
-def test_files_follow_the_measured_data_spec(tracked_dir, video_24):
+def test_files_follow_the_measured_data_spec(tracked_dir, video_24, shots):
     angles = pd.read_csv(tracked_dir / "trial01.csv")
     assert list(angles.columns) == ["t", "theta1", "theta2"]
     assert angles.t.iloc[0] >= 0 and angles.t.iloc[0] < 1 / video_24.fps + 1e-6
@@ -38,10 +35,10 @@ def test_files_follow_the_measured_data_spec(tracked_dir, video_24):
 
     events = pd.read_csv(tracked_dir / "trial01.events.csv")
     assert list(events.columns) == ["t", "plate"]
-    assert events.plate.tolist() == [p for _, p in SHOTS]
+    assert events.plate.tolist() == [p for _, p in shots]
     assert events.t.iloc[0] == pytest.approx(-0.1, abs=1e-9)  # plate 4 at -shot_to_departure_s
     # Later shots relative to the first, as rendered, to within one video frame.
-    assert np.max(np.abs(events.t.to_numpy() - np.array([t for t, _ in SHOTS]))) < 1 / video_24.fps
+    assert np.max(np.abs(events.t.to_numpy() - np.array([t for t, _ in shots]))) < 1 / video_24.fps
 
     meta = yaml.safe_load((tracked_dir / "dataset.yaml").read_text())
     assert set(meta) == {"fps", "shot_to_departure_s", "parameters", "trials"}
