@@ -227,28 +227,33 @@ def plot_hit_offsets(data: SessionData, offsets: pd.DataFrame | None = None) -> 
 
 
 def plot_split_distributions(shots: pd.DataFrame, by: str = "condition") -> Figure:
-    """Split times by condition: a box per group and every split as a jittered dot.
+    """Split times by condition, in two panels: the first shot (time from the activator hit,
+    which includes the activator delay) and the splits between later shots.
 
-    Group ``k`` (sorted by name) sits at x = k + 1; its dots are the collection
-    labelled with the group's name, y = the splits.
+    In each panel group ``k`` (sorted by name, the same groups in both) sits at x = k + 1, with a
+    box and every value as a jittered dot: the collection labelled with the group's name.
     """
     if by not in shots.columns:
         raise BadInput(f"cannot group splits by {by!r}: the shot table has no such column; valid: {', '.join(shots.columns)}")
-    fig = Figure(figsize=(7, 4.5), layout="constrained")
-    ax = fig.subplots()
+    fig = Figure(figsize=(10, 4.5), layout="constrained")
+    ax_first, ax_between = fig.subplots(1, 2)
     usable = shots.dropna(subset=["split_s"]) if len(shots) else shots
     if not len(usable):
-        ax.text(0.5, 0.5, "no shots", ha="center", va="center", transform=ax.transAxes)
+        ax_first.text(0.5, 0.5, "no shots", ha="center", va="center", transform=ax_first.transAxes)
         return fig
-    groups = [(str(k), g["split_s"].to_numpy(float)) for k, g in usable.groupby(usable[by].fillna("(none)"), sort=True)]
-    ax.boxplot([v for _, v in groups], positions=range(1, len(groups) + 1), widths=0.5, showfliers=False)
+    names = sorted(str(k) for k in usable[by].fillna("(none)").unique())
+    group = usable[by].fillna("(none)").astype(str)
     rng = np.random.default_rng(0)  # fixed jitter: the same log gives the same figure
-    for k, (name, values) in enumerate(groups, start=1):
-        ax.scatter(k + rng.uniform(-0.15, 0.15, len(values)), values, s=14, alpha=0.7, label=name)
-    ax.set_xticks(range(1, len(groups) + 1), [name for name, _ in groups])
-    ax.set_xlabel(by)
-    ax.set_ylabel("split (s)")
-    ax.set_title(f"Split times by {by}")
+    for ax, rows, title in ((ax_first, usable["shot"] == 1, "First shot (from the activator hit)"),
+                            (ax_between, usable["shot"] > 1, "Splits between shots")):
+        values = [usable.loc[rows & (group == name), "split_s"].to_numpy(float) for name in names]
+        ax.boxplot(values, positions=range(1, len(names) + 1), widths=0.5, showfliers=False)
+        for k, (name, v) in enumerate(zip(names, values), start=1):
+            ax.scatter(k + rng.uniform(-0.15, 0.15, len(v)), v, s=14, alpha=0.7, label=name)
+        ax.set_xticks(range(1, len(names) + 1), names)
+        ax.set_xlabel(by)
+        ax.set_ylabel("time (s)")
+        ax.set_title(title)
     return fig
 
 

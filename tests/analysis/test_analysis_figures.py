@@ -75,17 +75,19 @@ def test_hit_offset_figure_plots_offsets_in_plate_radii(data, scripted):
         np.testing.assert_allclose(inside, [[s.dx / PLATE_RADIUS_PX, s.dy / PLATE_RADIUS_PX] for s in shots], atol=0.005)
 
 
-def test_split_figure_plots_every_split_by_condition(data, scripted):
+def test_split_figure_plots_first_shots_and_splits_by_condition(data, scripted):
     _, truth = scripted
-    ax = figures.plot_split_distributions(shot_table(data)).axes[0]
+    first_ax, between_ax = figures.plot_split_distributions(shot_table(data)).axes
     names = sorted({t.condition for t in truth.trials})
-    assert [tick.get_text() for tick in ax.get_xticklabels()] == names
+    for ax in (first_ax, between_ax):
+        assert [tick.get_text() for tick in ax.get_xticklabels()] == names
     for k, condition in enumerate(names, start=1):
         times = [[t.activator_delay_s + s.t_trial for s in t.shots] for t in truth.trials if t.condition == condition]
-        splits = [x for ts in times for x in [ts[0], *np.diff(ts)]]
-        got = _collection(ax, condition)
-        np.testing.assert_allclose(got[:, 1], splits, atol=1e-8)
-        assert np.all(np.abs(got[:, 0] - k) <= 0.15)
+        first = _collection(first_ax, condition)
+        np.testing.assert_allclose(first[:, 1], [ts[0] for ts in times], atol=1e-8)
+        between = _collection(between_ax, condition)
+        np.testing.assert_allclose(between[:, 1], [x for ts in times for x in np.diff(ts)], atol=1e-8)
+        assert np.all(np.abs(between[:, 0] - k) <= 0.15)
 
 
 def test_unknown_trial_is_bad_input(data):
