@@ -94,3 +94,13 @@ def test_bad_files_exit_2(tmp_path, video_24, capsys):
     assert "junk.mkv" in capsys.readouterr().err
     assert platform(["track", str(video_24.path), "-o", str(tmp_path / "t.csv")]) == 2  # no dataset.yaml, no --start-dataset
     assert "--start-dataset" in capsys.readouterr().err
+
+
+def test_shot_times_can_be_given_instead_of_detected(tmp_path, video_24, shots):
+    heard = ",".join(f"{t:.6f}" for t in video_24.shot_times_video_s)
+    order = ",".join(str(p) for _, p in shots)
+    out = tmp_path / "trial01.csv"
+    assert platform(["track", str(video_24.path), "-o", str(out), "--start-dataset", "--shots", heard, "--order", order]) == 0
+    events = pd.read_csv(tmp_path / "trial01.events.csv")
+    assert np.max(np.abs(events.t.to_numpy() - np.array([t for t, _ in shots]))) < 1e-4
+    assert platform(["track", str(video_24.path), "-o", str(tmp_path / "trial02.csv"), "--shots", "0.3,abc"]) == 2
