@@ -77,6 +77,8 @@ def test_without_order_the_plates_are_left_for_the_user_and_the_trial_is_appende
         (["--hsv-star", "20,38,120"], "--hsv-star takes six integers"),
         (["--roi", "0,0,5000,10"], "does not fit"),
         (["--start-dataset"], "already exists"),
+        (["--hsv-anchor", "60,62,250,255,250,255"], "no anchor blob"),
+        (["--hsv-star", "60,62,250,255,250,255", "--hsv-arm", "60,62,250,255,250,255"], "usable star positions"),
     ],
 )
 def test_bad_options_exit_2_with_a_message(tracked_dir, video_24, capsys, extra, message):
