@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Collection
 
 from mcap.decoder import DecoderFactory
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
@@ -78,8 +78,13 @@ def check_is_mcap(path: Path) -> None:
         )
 
 
-def read_log(path: str | Path, factories: tuple[DecoderFactory, ...] = (JsonDecoderFactory(),)) -> LogRecords:
-    """Read every complete record of ``path``; a torn end is noted, not fatal."""
+def read_log(path: str | Path, factories: tuple[DecoderFactory, ...] = (JsonDecoderFactory(),),
+             topics: Collection[str] | None = None) -> LogRecords:
+    """Read every complete record of ``path``; a torn end is noted, not fatal.
+
+    With ``topics``, messages on other topics are skipped before decoding
+    (metadata and attachments are always read).
+    """
     path = Path(path)
     check_is_mcap(path)
     out = LogRecords(path=path)
@@ -105,6 +110,8 @@ def read_log(path: str | Path, factories: tuple[DecoderFactory, ...] = (JsonDeco
                 channel = channels.get(record.channel_id)
                 if channel is None:
                     out.undecodable += 1
+                    continue
+                if topics is not None and channel.topic not in topics:
                     continue
                 schema = schemas.get(channel.schema_id)
                 if record.channel_id not in decoders:

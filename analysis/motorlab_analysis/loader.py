@@ -37,6 +37,7 @@ SESSION, TRIAL, STATE, SHAPES, HITS, FRAMES, LOG = (
     "/session", "/trial", "/target/state", "/target/shapes", "/hits", "/render/frames", "/log",
 )
 SENSOR_PREFIX = "/sensor/"
+SUMMARY_TOPICS = (TRIAL, HITS)  # what trial_summary / shot_table / aggregate read
 KEY_COLUMNS = ["session", "participant", "part"]
 
 
@@ -93,14 +94,17 @@ class SessionData:
         return sorted(self.sessions["participant"].dropna().astype(str).unique())
 
 
-def load_session(path_or_paths: str | Path | Iterable[str | Path]) -> SessionData:
+def load_session(path_or_paths: str | Path | Iterable[str | Path], topics: Iterable[str] | None = None) -> SessionData:
     """Open one session log, several, or a directory of them, into tidy tables.
 
     A torn log (writer killed: no footer, a torn last chunk) loads everything
-    that is complete; ``sessions["torn"]`` says so.
+    that is complete; ``sessions["torn"]`` says so. ``topics`` limits the
+    tables to those topics (``SUMMARY_TOPICS`` is all the trial summaries need),
+    which skips decoding the rest: much faster when pooling many sessions.
     """
     paths = _expand(path_or_paths)
-    logs = _drop_copies([read_log(p) for p in paths])
+    wanted = None if topics is None else set(topics)
+    logs = _drop_copies([read_log(p, topics=wanted) for p in paths])
     per_topic: dict[str, list[pd.DataFrame]] = {}
     session_rows, metadata, attachments = [], {}, {}
     for log, (sid, part, log_id) in zip(logs, _log_ids(logs)):

@@ -117,3 +117,16 @@ def test_resumed_session_parts_pool_into_one_session_with_attempts(tmp_path):
     assert second["total_time_s"] == pytest.approx(t2.activator_delay_s + t2.shots[-1].t_trial, abs=1e-8)
     assert summary.loc[(3, 1), "status"] == "aborted"
     assert (summary["session"] == "P07/session-1").all()
+
+
+def test_summary_from_the_summary_topics_alone_is_the_same(scripted):
+    """Loading only /trial and /hits (fast pooling) gives the same trial table as loading everything."""
+    from motorlab_analysis.loader import SUMMARY_TOPICS
+
+    path, _ = scripted
+    light = load_session(path, topics=SUMMARY_TOPICS)
+    assert light.topics == sorted(SUMMARY_TOPICS)
+    full = trial_summary(load_session(path))
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(trial_summary(light), full)
