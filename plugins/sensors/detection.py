@@ -174,6 +174,24 @@ class SpotDetector:
         self._guard_left = 0
         self._last_gain = 1.0
 
+    def prime(self, images) -> None:
+        """Learn the background from a stack of frames at once, robustly
+        (median and MAD, so a shot in them is not learned), instead of the
+        warm-up: offline, the first frames can then be searched too."""
+        cfg = self.config
+        stack = np.stack([cv2.boxFilter(np.asarray(im, np.uint8), cv2.CV_32F, (3, 3)) for im in images])
+        if len(stack) < 3:
+            raise ValueError("prime: need at least 3 frames")
+        mean = np.median(stack, axis=0).astype(np.float32)
+        var = (1.4826 * np.median(np.abs(stack - mean), axis=0)) ** 2
+        floor = max(cfg.min_spread_dn**2, 0.5 * float(np.median(var)))
+        z = np.zeros_like(mean)
+        self._bg = _Background(mean=mean, var=np.maximum(var, floor).astype(np.float32), excess=z, excess_low=z.copy(),
+                               n=cfg.warmup_frames)
+        self._refresh_excess(slice(None))
+        self._last_gain = 1.0
+        self._shape = mean.shape
+
     def spread(self) -> np.ndarray | None:
         """Current per-pixel background spread of the filtered image (for diagnostics)."""
         return None if self._bg is None else np.sqrt(self._bg.var)

@@ -13,12 +13,13 @@ from sensors.synthetic_views import SpotScene
 FPS = 30.0
 # frame -> spots (x, y, amplitude, sigma); pulse lengths 1, 3 and 2 frames, two 100 ms apart
 PULSES = {
+    3: [(500.0, 60.0, 40.0, 1.3)],  # in the opening frames, before any warm-up could finish
     20: [(120.5, 90.25, 40.0, 1.3)],
     35: [(400.0, 300.0, 60.0, 1.3)], 36: [(400.0, 300.0, 60.0, 1.3)], 37: [(400.0, 300.0, 60.0, 1.3)],
     50: [(250.0, 380.0, 20.0, 1.3)], 51: [(250.0, 380.0, 20.0, 1.3)],
     54: [(250.0, 380.0, 20.0, 1.3)],  # 4 frames = 133 ms after the previous onset, same place
 }
-TRUTH = [(20, 120.5, 90.25), (35, 400.0, 300.0), (50, 250.0, 380.0), (54, 250.0, 380.0)]
+TRUTH = [(3, 500.0, 60.0), (20, 120.5, 90.25), (35, 400.0, 300.0), (50, 250.0, 380.0), (54, 250.0, 380.0)]
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,7 @@ def test_detect_finds_each_pulse_once_at_its_onset(video, tmp_path):
         assert int(r["frame"]) == frame
         assert float(r["t"]) == pytest.approx(frame / FPS, abs=1e-6)
         assert np.hypot(float(r["x"]) - x, float(r["y"]) - y) < 0.5
-    assert [int(r["n_frames"]) for r in rows] == [1, 3, 2, 1]
+    assert [int(r["n_frames"]) for r in rows] == [1, 1, 3, 2, 1]
 
 
 def test_detect_with_homography_reports_projector_px(video, tmp_path):

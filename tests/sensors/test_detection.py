@@ -167,3 +167,14 @@ def test_config_names_unknown_fields():
 
     with pytest.raises(BadInput, match="k_sigmaa.*valid fields"):
         DetectorConfig.from_dict({"k_sigmaa": 3})
+
+
+def test_prime_learns_background_robustly_so_opening_shots_count():
+    scene = SpotScene(noise_sd=NOISE, seed=14)
+    shot = [(330.0, 250.0, 60.0, 1.3)]
+    opening = [scene.frame(i, shot if i == 2 else []) for i in range(15)]
+    det = SpotDetector()
+    det.prime(opening)
+    d = det.process(frame(opening[2], 2))  # the shot inside the priming frames is still found
+    assert d.status == "ok" and len(d) == 1 and np.hypot(d[0].x - 330, d[0].y - 250) < 0.3
+    assert det.process(frame(opening[3], 3)) == []

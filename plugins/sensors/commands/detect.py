@@ -14,6 +14,8 @@ from pathlib import Path
 
 from motorlab.errors import BadInput
 
+PRIME_FRAMES = 15  # frames whose median and MAD seed the background
+
 COLUMNS = ["t", "x", "y", "frame", "n_frames", "x_cam", "y_cam", "peak", "sigma_score", "uncertainty_px", "streak", "held"]
 
 
@@ -40,11 +42,17 @@ def detect_video(video: str | Path, homography=None, fps: float | None = None, d
 
     mapping = as_mapping(homography)
     rows = []
+    # Learn the background from the first frames robustly, then search every
+    # frame from the first: a shot in the opening frames is not lost to warm-up.
+    with CameraSource(str(video), fps=fps) as src:
+        opening = [f.image for f, _ in zip(src, range(PRIME_FRAMES))]
     with CameraSource(str(video), fps=fps) as src:
         if mapping is not None and mapping.camera_size is not None and tuple(mapping.camera_size) != src.frame_size:
             raise BadInput(f"{homography}: calibrated for a {mapping.camera_size[0]}x{mapping.camera_size[1]} camera, "
                            f"but {video} is {src.frame_size[0]}x{src.frame_size[1]}")
         pipe = LaserPipeline({"detector": detector or {}}, homography=mapping)
+        if len(opening) >= 3:
+            pipe.detector.prime(opening)
         period_ns = 1e9 / src.fps
         first_ts = None
         n = 0
