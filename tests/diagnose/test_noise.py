@@ -23,3 +23,16 @@ def test_flags_exactly_the_gross_outliers(tmp_path, fps):
         assert truly.sum() > 0
         assert np.all(flagged[truly])  # every gross outlier found
         assert (flagged & ~truly).sum() <= 0.003 * fin.sum()  # and (almost) nothing else
+
+
+def test_outliers_at_the_ends_of_a_record_are_found(tmp_path):
+    make_dataset(tmp_path / "ds", cause="coulomb_friction", seed=6, n_trials=1, duration_s=3.0, fps=30.0, noise_rad=0.01)
+    tr = read_dataset(tmp_path / "ds").trials[0]
+    y = tr.angles.copy()
+    y[0, 0] += 0.3
+    y[-1, 1] -= 0.25
+    y[-2, 0] += 0.2
+    est = noise.estimate([tr.t], [y], (2 * np.pi, 2 * np.pi))
+    m = est.masks[0]
+    assert not m[0, 0] and not m[-1, 1] and not m[-2, 0]
+    assert (~m).sum() == 3

@@ -31,11 +31,14 @@ def _local_residuals(t: np.ndarray, y: np.ndarray, usable: np.ndarray, half: int
     """Standardised residual of each sample from a cubic fitted to its usable neighbours (itself
     excluded): (y - fit) / sqrt(1 + var(fit)/sigma^2), exact for however many neighbours are left; NaN if < 6."""
     n = t.size
-    offsets = np.arange(-half, half + 1)
-    idx = np.arange(n)[:, None] + offsets[None, :]  # (n, W) window positions
-    inside = (idx >= 0) & (idx < n)
+    # Windows of 2*half+1 samples, shifted inward at the ends of the record so an end sample is
+    # judged by a full set of neighbours (a short one-sided window extrapolates too loosely to
+    # flag anything there).
+    start = np.clip(np.arange(n) - half, 0, max(n - 1 - 2 * half, 0))
+    idx = start[:, None] + np.arange(2 * half + 1)[None, :]
+    inside = idx < n
     idx_c = np.clip(idx, 0, n - 1)
-    w = (inside & usable[idx_c] & (offsets[None, :] != 0)).astype(float)
+    w = (inside & usable[idx_c] & (idx_c != np.arange(n)[:, None])).astype(float)
     tt = (t[idx_c] - t[:, None]) * np.where(inside, 1.0, 0.0)
     scale = max(float(np.max(np.abs(tt))), 1e-12)
     tt = tt / scale  # well-conditioned normal equations
