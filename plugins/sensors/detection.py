@@ -144,7 +144,6 @@ class _Background:
     mean: np.ndarray  # float32, filtered image
     var: np.ndarray  # float32
     excess: np.ndarray  # float32 threshold on the excess: max(k sigma, floor)
-    excess_low: np.ndarray = None  # the same at k_isolation sigmas
     n: int = 0
 
 
@@ -186,8 +185,7 @@ class SpotDetector:
         var = (1.4826 * np.median(np.abs(stack - mean), axis=0)) ** 2
         floor = max(cfg.min_spread_dn**2, 0.5 * float(np.median(var)))
         z = np.zeros_like(mean)
-        self._bg = _Background(mean=mean, var=np.maximum(var, floor).astype(np.float32), excess=z, excess_low=z.copy(),
-                               n=cfg.warmup_frames)
+        self._bg = _Background(mean=mean, var=np.maximum(var, floor).astype(np.float32), excess=z, n=cfg.warmup_frames)
         self._refresh_excess(slice(None))
         self._last_gain = 1.0
         self._shape = mean.shape
@@ -254,7 +252,7 @@ class SpotDetector:
         cfg = self.config
         if self._bg is None:
             z = np.zeros_like(filt)
-            self._bg = _Background(mean=filt.copy(), var=z, excess=z.copy(), excess_low=z.copy(), n=1)
+            self._bg = _Background(mean=filt.copy(), var=z, excess=z.copy(), n=1)
             self._sum2 = np.zeros(filt.shape, np.float64)
             return
         bg = self._bg
@@ -276,9 +274,9 @@ class SpotDetector:
     def _refresh_excess(self, rows) -> None:
         cfg = self.config
         bg = self._bg
-        sd = np.sqrt(np.maximum(bg.var[rows], cfg.min_spread_dn**2))
-        np.maximum(sd * cfg.k_sigma, cfg.floor_dn, out=bg.excess[rows])
-        np.multiply(bg.excess[rows], cfg.k_isolation / cfg.k_sigma, out=bg.excess_low[rows])
+        # OpenCV ops write into the row-strided view in place (~2x numpy's speed here).
+        sd = cv2.sqrt(cv2.max(bg.var[rows], cfg.min_spread_dn**2))
+        cv2.max(cv2.multiply(sd, cfg.k_sigma), cfg.floor_dn, dst=bg.excess[rows])
 
     def _global_gain(self, filt: np.ndarray, mean: np.ndarray) -> float:
         # Median on a sparse grid: robust to spots and to a blob covering < half the picture.
@@ -359,7 +357,8 @@ class SpotDetector:
         cfg = self.config
         H, W = img.shape
         xa, ya, xb, yb = rect
-        low = cv2.compare(resid[ya:yb, xa:xb], self._bg.excess_low[ya:yb, xa:xb], cv2.CMP_GT)
+        low_thr = self._bg.excess[ya:yb, xa:xb] * (cfg.k_isolation / cfg.k_sigma)
+        low = cv2.compare(resid[ya:yb, xa:xb], low_thr, cv2.CMP_GT)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(low, connectivity=8)
         if n <= 1:
             return []
