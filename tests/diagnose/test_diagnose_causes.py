@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from motorlab_analysis.diagnose import diagnose
-from motorlab_analysis.diagnose.pipeline import score
+from motorlab_analysis.diagnose.pipeline import jackknife_se, score
 from motorlab_analysis.synthetic_datasets import make_dataset
 
 SPEC_KEYS = {"cause", "parameters", "baseline_rms_rad", "extended_rms_rad", "gain", "validation", "candidates"}
@@ -62,6 +62,10 @@ def _check_found(truth, d):
 def test_names_hidden_cause_and_recovers_it(tmp_path, cause, seed, duration):
     truth, d = _diagnose_hidden(tmp_path, cause, seed, duration_s=duration)
     _check_found(truth, d)
+    if cause == "viscous_damping":
+        # only b1 + b2 acts on the hinge; b1 is also pinned by the star's spin: b2 must come out less certain
+        se = jackknife_se(d.chosen)
+        assert se["b2"] > 3 * se["b1"] > 0
 
 
 def test_no_effect_means_none(tmp_path):

@@ -126,6 +126,19 @@ def calibrated_predictions(sim, data, base, items, f_scale, sigma, timing_prior_
     return list(sim.run([(int(p.train[0]), p.params_for(p.x), p.x) for p in probs]))
 
 
+def jackknife_se(c: Candidate) -> dict[str, float]:
+    """Spread of the parameters over the cross-validation folds, as a jackknife standard error
+    (exact for leave-one-out; an approximation for k-fold): how well the data pin each one."""
+    if len(c.fold_parameters) < 2:
+        return {}
+    n = len(c.fold_parameters)
+    out = {}
+    for k in c.fold_parameters[0]:
+        v = np.array([f[k] for f in c.fold_parameters])
+        out[k] = float(np.sqrt((n - 1) / n * np.sum((v - v.mean()) ** 2)))
+    return out
+
+
 def earns_parameters(c: Candidate, baseline: Candidate) -> bool:
     """Held-out improvement beyond the margin, pooled and on the median trial."""
     pooled = c.heldout_rms < (1 - REL_MARGIN) * baseline.heldout_rms
@@ -232,7 +245,7 @@ def diagnose(
                 h_all,
                 dict(zip(outputs, h_per)),
                 held_pred[ext.name],
-                [p.shared(p.x) for p in mine[1:]],
+                fold_parameters=[p.shared(p.x) for p in mine[1:]],
             )
         )
     for c in candidates:

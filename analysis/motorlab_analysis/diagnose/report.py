@@ -8,7 +8,7 @@ from pathlib import Path
 from motorlab.errors import BadInput
 
 from .noise import OUTLIER_K
-from .pipeline import REL_MARGIN, Diagnosis
+from .pipeline import REL_MARGIN, Diagnosis, jackknife_se
 
 
 def write_json(diagnosis: Diagnosis, path: str | Path) -> Path:
@@ -56,6 +56,9 @@ def print_summary(diagnosis: Diagnosis, console) -> None:
         console.print(f"[bold]Cause: none[/] - no extension cut the held-out RMS by {REL_MARGIN:.0%} (pooled and on the median trial).")
     else:
         console.print(f"[bold]Cause: {rep['cause']}[/]  {_fmt_params(rep['parameters'])}")
+        se = jackknife_se(d.chosen)
+        if se:
+            console.print("  fold-to-fold spread (jackknife SE): " + ", ".join(f"{k} +- {v:.2g}" for k, v in se.items()))
         console.print(
             f"  held-out RMS theta1 {rep['baseline_rms_rad']['theta1']:.4f} -> {rep['extended_rms_rad']['theta1']:.4f}, "
             f"theta2 {rep['baseline_rms_rad']['theta2']:.4f} -> {rep['extended_rms_rad']['theta2']:.4f} rad; gain {rep['gain']:.3g}x"
