@@ -62,6 +62,9 @@ def _grab_live(camera: int, board: np.ndarray, n_frames: int = 8) -> np.ndarray:
 
     from ..camera import CameraSource
 
+    import os
+
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     try:
         import pygame
 
