@@ -81,6 +81,7 @@ def run(args) -> int:
     from rich.console import Console
 
     from ..protocol import load_protocol, ledger_path, output_path, participants, plan_session
+    from ..protocol.seeds import derive_seed
     from ..scheduler import SessionConfig, SessionRunner
     from ..scheduler.resume import existing_parts, prepare_resume, read_outcomes
     from .run_summary import summary_table
@@ -134,7 +135,9 @@ def run(args) -> int:
             part=part,
             finished=finished,
             earlier_parts=earlier,
-            seed=int(protocol.seed),
+            # Sensors (the synthetic shooter) draw per participant and session, so two
+            # participants never shoot identically; per-trial streams derive from this.
+            seed=derive_seed(int(protocol.seed), pid, args.session, "sensors"),
             protocol_json=resolved,
             protocol_yaml=raw_yaml,
             protocol_path=str(Path(args.protocol).resolve()),
