@@ -409,9 +409,7 @@ class SpotDetector:
         xa, ya = max(0, gx - pad), max(0, gy - pad)
         xb, yb = min(W, gx + bw + pad), min(H, gy + bh + pad)
         raw = img[ya:yb, xa:xb].astype(np.float32)
-        back = self._bg.mean[ya:yb, xa:xb] * gain
-        sd = np.sqrt(self._bg.var[ya:yb, xa:xb]) * (3.0 * gain)  # raw-pixel spread ~ 3x the 3x3-filtered one
-        w = raw - back
+        w = raw - self._bg.mean[ya:yb, xa:xb] * np.float32(gain)
         # Weigh only the component's own pixels: noise around the spot would
         # drag the centroid (measured: 0.22 px mean error at 6 sigma this way,
         # 0.39 px with a 2-sigma cut over the bounding box).
@@ -420,34 +418,42 @@ class SpotDetector:
             m = np.zeros(w.shape, bool)
             m[gy - ya: gy - ya + bh, gx - xa: gx - xa + bw] = comp
             keep &= m
-        w = np.where(keep, w, 0.0)
-        flux = float(w.sum())
+        w[~keep] = 0.0
+        M = cv2.moments(w)  # one C pass: flux, centroid, second moments
+        flux = float(M["m00"])
         if flux <= 0:
             return None
-        ys, xs = np.mgrid[ya:yb, xa:xb]
-        cx = float((w * xs).sum() / flux)
-        cy = float((w * ys).sum() / flux)
+        cx = M["m10"] / flux + xa
+        cy = M["m01"] / flux + ya
         peak = float(raw.max())
-        dx, dy = xs - cx, ys - cy
-        used = w > 0
-        # Independent pixel noise through the weighted mean, x1.5 because the
-        # noise also picks which pixels are in the component (factor measured
-        # on synthetic spots, tests/sensors/test_detection.py); 0.02 px floor.
-        var_c = 2.25 * float((sd[used] ** 2 * (dx[used] ** 2 + dy[used] ** 2)).sum()) / (2 * flux * flux)
+        # Independent pixel noise through the weighted mean: var = sum sd_i^2 r_i^2 / (2 flux^2)
+        # per axis, x1.5 in sd because the noise also picks which pixels are in the
+        # component (factor measured on synthetic spots, tests/sensors/test_detection.py);
+        # 0.02 px floor. sd_raw ~ 3x the 3x3-filtered spread.
+        V = np.where(keep, self._bg.var[ya:yb, xa:xb], 0.0).astype(np.float32) * np.float32(9.0 * gain * gain)
+        Mv = cv2.moments(V)
+        if Mv["m00"] > 0:
+            vx, vy = Mv["m10"] / Mv["m00"] + xa - cx, Mv["m01"] / Mv["m00"] + ya - cy
+            r2 = Mv["mu20"] + Mv["mu02"] + Mv["m00"] * (vx * vx + vy * vy)
+        else:
+            r2 = 0.0
+        var_c = 2.25 * r2 / (2 * flux * flux)
         spot = Spot(
             x=cx, y=cy, peak=peak, area=area, sigma_score=score, bbox=(gx, gy, bw, bh), flux=flux,
             centroid=(cx, cy), saturated=peak >= 254.5, position_sd_px=float(np.hypot(np.sqrt(var_c), 0.02)),
         )
         # Elongation from the weighted second moments.
-        cxx = float((w * dx * dx).sum() / flux)
-        cyy = float((w * dy * dy).sum() / flux)
-        cxy = float((w * dx * dy).sum() / flux)
+        cxx, cyy, cxy = M["mu20"] / flux, M["mu02"] / flux, M["mu11"] / flux
         tr, det = cxx + cyy, cxx * cyy - cxy * cxy
         disc = np.sqrt(max(tr * tr / 4 - det, 0.0))
         lmax, lmin = tr / 2 + disc, max(tr / 2 - disc, 1e-6)
         length = np.sqrt(12.0 * lmax)  # a uniform segment of length L has variance L^2/12
-        axis = np.array([cxy, lmax - cxx]) if abs(cxy) > 1e-9 else (np.array([1.0, 0.0]) if cxx >= cyy else np.array([0.0, 1.0]))
-        axis = axis / np.linalg.norm(axis)
+        if abs(cxy) > 1e-9:
+            ax_, ay_ = cxy, lmax - cxx
+        else:
+            ax_, ay_ = (1.0, 0.0) if cxx >= cyy else (0.0, 1.0)
+        nrm = float(np.hypot(ax_, ay_))
+        axis = np.array([ax_ / nrm, ay_ / nrm])
         # A dot smeared over L px: variance along = PSF^2 + L^2/12, across = PSF^2.
         spot.motion_px = float(np.sqrt(12.0 * max(lmax - lmin, 0.0)))
         spot.axis = (float(axis[0]), float(axis[1]))
