@@ -44,11 +44,13 @@ def bench_speed(n_frames: int, fps: float) -> None:
     det = SpotDetector()
     for f in frames[:20]:
         det.process(f)
-    t_det, t_base = [], []
+    t_det, t_base, t_empty = [], [], []
     for f in frames[20:]:
         a = time.perf_counter()
-        det.process(f)
+        found = det.process(f)
         b = time.perf_counter()
+        if not found:
+            t_empty.append(b - a)
         _, binary = cv2.threshold(f.image, 200, 255, cv2.THRESH_BINARY)
         cv2.connectedComponentsWithStats(binary, connectivity=8)
         c = time.perf_counter()
@@ -57,6 +59,9 @@ def bench_speed(n_frames: int, fps: float) -> None:
     dm, dp = percentiles(t_det)
     bm, bp = percentiles(t_base)
     print(f"detector  640x480: median {dm:.3f} ms, p99 {dp:.3f} ms   ({len(t_det)} frames)")
+    if t_empty:
+        em, ep = percentiles(t_empty)
+        print(f"detector, frames with no spot: median {em:.3f} ms, p99 {ep:.3f} ms   ({len(t_empty)} frames)")
     print(f"baseline threshold+CC: median {bm:.3f} ms, p99 {bp:.3f} ms")
     print(f"ratio detector/baseline: median {dm / bm:.2f}, p99 {dp / bp:.2f}")
     print(f"p99 as a fraction of the frame period at {fps:g} fps: {dp / (1e3 / fps):.3f}; goal p99 <= 2 ms: "
