@@ -21,9 +21,7 @@ from mcap.decoder import DecoderFactory
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from motorlab.errors import BadInput
-
-MCAP_MAGIC = b"\x89MCAP0\r\n"
+from motorlab.logging.reader import check_is_mcap
 
 
 class JsonDecoderFactory(DecoderFactory):
@@ -56,26 +54,6 @@ class LogRecords:
     torn: bool = False  # the file ended before its footer (writer died)
     torn_reason: str = ""
     undecodable: int = 0  # messages whose bytes were not valid JSON / had no decoder
-
-
-def check_is_mcap(path: Path) -> None:
-    """Raise BadInput unless ``path`` is an existing file that starts with the MCAP magic."""
-    if not path.exists():
-        raise BadInput(f"{path}: no such file; give the path of a session log (.mcap) written by `platform run`")
-    if not path.is_file():
-        raise BadInput(f"{path}: is a directory, not a session log; give a .mcap file")
-    with path.open("rb") as fh:
-        magic = fh.read(len(MCAP_MAGIC))
-    if not magic:
-        raise BadInput(
-            f"{path}: is empty (0 bytes): its writer died before anything reached the disk, "
-            "so there is nothing to load or salvage"
-        )
-    if magic != MCAP_MAGIC:
-        raise BadInput(
-            f"{path}: not an MCAP file (it does not start with the MCAP magic bytes); "
-            "give a session log (.mcap) written by `platform run`"
-        )
 
 
 def read_log(path: str | Path, factories: tuple[DecoderFactory, ...] = (JsonDecoderFactory(),),

@@ -54,21 +54,29 @@ class Salvage:
         return None
 
 
-def _check_is_mcap(path: str) -> None:
+def check_is_mcap(path: str | os.PathLike) -> None:
+    """Raise BadInput unless ``path`` is an existing file that starts with the MCAP magic."""
     if not os.path.exists(path):
-        raise BadInput(f"{path}: no such file")
-    if os.path.isdir(path):
-        raise BadInput(f"{path}: is a directory, expected an .mcap file")
-    with open(path, "rb") as fh:
-        head = fh.read(len(MCAP_MAGIC))
+        raise BadInput(f"{path}: no such file; give the path of a session log (.mcap) written by `platform run`")
+    if not os.path.isfile(path):
+        raise BadInput(f"{path}: is a directory, not a session log; give a .mcap file")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        raise BadInput(f"{path}: cannot read it ({exc.strerror or exc}); give a readable session log (.mcap)") from None
+    if not head:
+        raise BadInput(f"{path}: not an MCAP file: it is empty (0 bytes); its writer died before anything "
+                       "reached the disk, so there is nothing to load or salvage")
     if head != MCAP_MAGIC:
-        raise BadInput(f"{path}: not an MCAP file (it does not start with the MCAP magic bytes); expected a session log written by `platform run`")
+        raise BadInput(f"{path}: not an MCAP file (it does not start with the MCAP magic bytes); "
+                       "give a session log (.mcap) written by `platform run`")
 
 
 def salvage(path: str | os.PathLike) -> Salvage:
     """Read every complete record; stop quietly at a torn end. BadInput if not MCAP."""
     path = os.fspath(path)
-    _check_is_mcap(path)
+    check_is_mcap(path)
     out = Salvage(path=path)
     size = os.path.getsize(path)
     with open(path, "rb") as fh:
