@@ -1,10 +1,13 @@
 """`platform/` must stay a source root: `import platform` is the standard library."""
 
+Lives in tests/core/, not tests/: a test module directly in tests/ would put
+tests/ on sys.path, where tests/sensors/ shadows the installed `sensors` package.
+
 import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_no_platform_package_init():
