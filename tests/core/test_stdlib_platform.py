@@ -1,7 +1,8 @@
-"""`platform/` must stay a source root: `import platform` is the standard library."""
+"""`platform/` must stay a source root: `import platform` is the standard library.
 
 Lives in tests/core/, not tests/: a test module directly in tests/ would put
 tests/ on sys.path, where tests/sensors/ shadows the installed `sensors` package.
+"""
 
 import subprocess
 import sys
