@@ -36,8 +36,15 @@ def example_plugin() -> str:
                            capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         import importlib
+        import site
+        import sysconfig
 
+        # A running interpreter reads .pth files only at start-up: process the new
+        # one (it installs the editable finder) so this process can import it too.
+        site.addsitedir(sysconfig.get_paths()["purelib"])
         importlib.invalidate_caches()
+    import swinging_plate  # noqa: F401  (fails loudly here, not in every test)
+
     return "swinging_plate"
 
 
