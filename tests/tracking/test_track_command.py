@@ -79,6 +79,9 @@ def test_without_order_the_plates_are_left_for_the_user_and_the_trial_is_appende
         (["--start-dataset"], "already exists"),
         (["--hsv-anchor", "60,62,250,255,250,255"], "no anchor blob"),
         (["--hsv-star", "60,62,250,255,250,255", "--hsv-arm", "60,62,250,255,250,255"], "usable star positions"),
+        (["--param", "L1=nan"], "'L1=nan': not finite"),
+        (["--param", "L1=-2"], "below the minimum"),
+        (["--param", "b_1=2"], "did you mean 'b1'"),
     ],
 )
 def test_bad_options_exit_2_with_a_message(tracked_dir, video_24, capsys, extra, message):

@@ -16,12 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
+from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
 from .. import dynamics
 
 DEFAULT_FPS = 100.0
 DEFAULT_T_END = 5.0
+# Beyond these a typo (--fps 1e9, --dt 1e-12) would exhaust memory or run for hours.
+MAX_SAMPLES = 10_000_000
+MAX_STEPS = 1e8
 
 
 def register(sub) -> None:
@@ -86,31 +90,13 @@ def read_events(path: Path) -> list[tuple[float, int]]:
 
 
 def parse_params(items: list[str]) -> dynamics.StarParams:
-    from motorlab.registry import did_you_mean
+    """``--param NAME=VALUE`` overrides, range-checked against the target's declared parameters."""
+    from motorlab.cliargs import name_values
 
     from ..target import PARAMETERS
 
-    ranges = {p.name: p for p in PARAMETERS}
-    values: dict[str, float] = {}
-    valid = list(dynamics.StarParams.names())
-    for item in items:
-        name, sep, raw = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise BadInput(f"--param {item!r}: expected NAME=VALUE, e.g. --param b1=0.8; names: {', '.join(valid)}")
-        if name not in valid:
-            raise BadInput(f"--param {item!r}: unknown parameter {name!r}{did_you_mean(name, valid)}; valid: {', '.join(valid)}")
-        try:
-            value = float(raw)
-        except ValueError:
-            raise BadInput(f"--param {item!r}: {raw.strip()!r} is not a number") from None
-        spec = ranges.get(name)
-        why = spec.check(value) if spec is not None else (None if math.isfinite(value) else "not finite")
-        if why is not None:
-            valid_txt = spec.describe_valid() if spec is not None else "a finite number"
-            raise BadInput(f"--param {item!r}: {why}; valid: {valid_txt}")
-        values[name] = value
-    return dynamics.StarParams.from_mapping(values)
+    names = set(dynamics.StarParams.names())
+    return dynamics.StarParams.from_mapping(name_values(items, [p for p in PARAMETERS if p.name in names]))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -124,23 +110,30 @@ def run(args: argparse.Namespace) -> int:
             raise BadInput(f"{flag} {value:g}: must be a positive finite number")
     if args.dt is not None and args.dt > 0.1:
         raise BadInput(f"--dt {args.dt:g}: a step above 0.1 s cannot follow the target's motion; valid: 0 < dt <= 0.1 s")
+    n = int(math.floor(args.t_end * args.fps + 1e-9))
+    if n + 1 > MAX_SAMPLES:
+        raise BadInput(f"--t-end {args.t_end:g} at --fps {args.fps:g} gives {n + 1} output samples; at most {MAX_SAMPLES}")
+    dt = args.dt or dynamics.DEFAULT_DT[args.integrator]
+    if args.t_end / dt > MAX_STEPS:
+        raise BadInput(f"--dt {dt:g} over --t-end {args.t_end:g} s is {args.t_end / dt:.3g} integration steps; "
+                       f"at most {MAX_STEPS:g} (valid: dt >= t-end / {MAX_STEPS:g})")
     params = parse_params(args.param)
     shots = read_events(Path(args.events))
     if shots and min(shots)[1] != 4:
         print(f"warning: {args.events}: the first shot is plate {min(shots)[1]}, not the colored plate 4; "
               "it still defines t = 0 (it leaves the star then)", file=sys.stderr)
-    out = Path(args.out)
-    if not out.parent.exists():
-        raise BadInput(f"-o {out}: directory {out.parent} does not exist")
-    n = int(math.floor(args.t_end * args.fps + 1e-9))
+    out = output_file(args.out)
     t_out = np.arange(n + 1) / args.fps
     try:
         x = dynamics.simulate_events(shots, t_out, params, method=args.integrator, dt=args.dt)
     except dynamics.Diverged as exc:
         raise BadInput(f"simulation diverged with --integrator {args.integrator} --dt {args.dt}: {exc}") from None
-    with out.open("w", newline="") as fh:
-        fh.write("t,theta1,theta2\n")
-        for t, row in zip(t_out, x):
-            fh.write(f"{t:.10f},{row[0]:.10f},{row[2]:.10f}\n")
-    print(f"wrote {out} ({len(t_out)} samples at {args.fps:g} Hz, {args.integrator}, dt = {args.dt or dynamics.DEFAULT_DT[args.integrator]:g} s)")
+    try:
+        with out.open("w", newline="") as fh:
+            fh.write("t,theta1,theta2\n")
+            for t, row in zip(t_out, x):
+                fh.write(f"{t:.10f},{row[0]:.10f},{row[2]:.10f}\n")
+    except OSError as exc:
+        raise BadInput(f"-o {out}: cannot write it ({exc.strerror or exc})") from None
+    print(f"wrote {out} ({len(t_out)} samples at {args.fps:g} Hz, {args.integrator}, dt = {dt:g} s)")
     return 0

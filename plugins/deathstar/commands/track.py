@@ -87,17 +87,13 @@ def _settings(args):
 def _params(items: list[str]) -> dict | None:
     if not items:
         return None
+    from motorlab.cliargs import name_values
+
     from deathstar.dynamics import TABLE1
+    from deathstar.target import PARAMETERS
 
     out = {k: v for k, v in TABLE1.items() if k != "shot_to_departure_s"}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep or name not in out:
-            raise BadInput(f"--param {item!r}: expected NAME=VALUE with NAME one of {sorted(out)}")
-        try:
-            out[name] = float(value)
-        except ValueError:
-            raise BadInput(f"--param {item!r}: {value!r} is not a number") from None
+    out.update(name_values(items, [p for p in PARAMETERS if p.name in out]))
     return out
 
 
