@@ -31,6 +31,9 @@ FIG11_THIRD_SHOT_RANGE = (0.40, 1.00)
 # Off every frame grid, 1.5 ms past the knife edge (at 0.5425 s for plate 3 at 0.3037 s):
 # the sequence of the README's accuracy table.
 FIG11_KNIFE_EDGE_SHOTS = ((-0.1, 4), (0.3037, 3), (0.544, 2))
+# Output sample rates of the two studies (fig11 keeps every trial's states for its traces).
+FIG11_FPS = 100.0
+MAP_FPS = 50.0
 
 
 def com_angle_offset(departures: np.ndarray, t, m_plate: float = 1.0) -> np.ndarray:
@@ -79,7 +82,7 @@ def fig11(
     third_shots: np.ndarray | None = None,
     plate3_shot_s: float = FIG11_PLATE3_SHOT_S,
     t_end: float = 8.0,
-    fps: float = 100.0,
+    fps: float = FIG11_FPS,
     params: dynamics.StarParams | None = None,
     method: str = dynamics.DEFAULT_INTEGRATOR,
     dt: float | None = None,
@@ -103,7 +106,7 @@ def shot_time_map(
     third: np.ndarray,
     order: tuple[int, int, int] = (4, 3, 2),
     t_end: float = 8.0,
-    fps: float = 50.0,
+    fps: float = MAP_FPS,
     params: dynamics.StarParams | None = None,
 ) -> dict[str, np.ndarray]:
     """Outcomes over a grid of (second shot, third shot) heard times; arrays (len(third), len(second))."""

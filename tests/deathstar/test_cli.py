@@ -57,6 +57,8 @@ def test_simulate_options(tmp_path):
         ("t,plate\n-0.1,4\n", ["--fps", "0"], "--fps 0: must be a positive"),
         ("t,plate\n-0.1,4\n", ["--dt", "-1"], "--dt -1: must be a positive"),
         ("t,plate\n-0.1,4\n", ["--integrator", "huen"], "did you mean 'heun'"),
+        ("t,plate\n-0.1,4\n", ["--fps", "1e9"], "output samples; at most"),
+        ("t,plate\n-0.1,4\n", ["--dt", "1e-12"], "integration steps; at most"),
     ],
 )
 def test_simulate_bad_input_exit_2(tmp_path, capsys, content, args, needle):
@@ -64,6 +66,30 @@ def test_simulate_bad_input_exit_2(tmp_path, capsys, content, args, needle):
     ev.write_text(content)
     assert main(["simulate", str(ev), "-o", str(tmp_path / "o.csv"), *args]) == 2
     assert needle in capsys.readouterr().err.replace("\n", " ")
+
+
+def test_simulate_output_that_is_a_directory_or_under_a_file_exits_2(tmp_path, capsys):
+    ev = tmp_path / "ev.csv"
+    ev.write_text("t,plate\n-0.1,4\n")
+    assert main(["simulate", str(ev), "-o", str(tmp_path)]) == 2
+    assert "is a directory" in capsys.readouterr().err
+    assert main(["simulate", str(ev), "-o", str(ev / "o.csv")]) == 2
+    assert "is a file, not a directory" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["map", "--step", "1e-5"], "use a larger --step"),
+        (["fig11", "--step", "1e-5"], "use a larger --step"),
+        (["fig11", "--plate3-shot", "nan"], "--plate3-shot nan"),
+        (["fig11", "--step", "0"], "--step 0: must be > 0"),
+    ],
+)
+def test_simulate_sweep_bad_input_exit_2_before_simulating(tmp_path, capsys, args, needle):
+    assert main(["simulate-sweep", *args, "-o", str(tmp_path / "f.png")]) == 2
+    assert needle in capsys.readouterr().err.replace("\n", " ")
+    assert not (tmp_path / "f.png").exists()
 
 
 def test_simulate_sweep_fig11_finds_the_bifurcation(tmp_path, capsys):

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
-
 import numpy as np
 
+from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
 from .. import sweeps
@@ -32,6 +31,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+# Every trial's states are held at once: trials x output samples is bounded (~1 GB of states).
+MAX_TRIAL_SAMPLES = 30_000_000
+
+
 def _grid(lo: float, hi: float, step: float, flag: str) -> np.ndarray:
     for name, v in (("--from", lo), ("--to", hi), ("--step", step)):
         if not math.isfinite(v):
@@ -46,17 +49,23 @@ def _grid(lo: float, hi: float, step: float, flag: str) -> np.ndarray:
     return np.round(lo + step * np.arange(n), 10)
 
 
+def _check_size(n_trials: int, t_end: float, fps: float) -> None:
+    samples = int(round(t_end * fps)) + 1
+    if n_trials * samples > MAX_TRIAL_SAMPLES:
+        raise BadInput(f"--from/--to/--step give {n_trials} trials of {samples} samples (--t-end {t_end:g} s at {fps:g} Hz); "
+                       f"at most {MAX_TRIAL_SAMPLES // samples} trials at this --t-end: use a larger --step or a narrower range")
+
+
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    if not out.parent.exists():
-        raise BadInput(f"-o {out}: directory {out.parent} does not exist")
-    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise BadInput(f"-o {out}: unknown figure type {out.suffix!r}; valid: .png, .pdf, .svg")
+    out = output_file(args.out, suffixes=(".png", ".pdf", ".svg"))
     if not (math.isfinite(args.t_end) and 0 < args.t_end <= 120):
         raise BadInput(f"--t-end {args.t_end:g}: valid: 0 < t-end <= 120 s")
     if args.study == "fig11":
+        if not math.isfinite(args.plate3_shot):
+            raise BadInput(f"--plate3-shot {args.plate3_shot}: must be a finite number of seconds")
         lo, hi = sweeps.FIG11_THIRD_SHOT_RANGE
-        grid = _grid(args.t_from if args.t_from is not None else lo, args.t_to if args.t_to is not None else hi, args.step or 0.01, "third shot")
+        grid = _grid(args.t_from if args.t_from is not None else lo, args.t_to if args.t_to is not None else hi, args.step if args.step is not None else 0.01, "third shot")
+        _check_size(len(grid), args.t_end, sweeps.FIG11_FPS)
         if grid[0] <= args.plate3_shot:
             raise BadInput(f"--from {grid[0]:g}: the third shot must come after the plate-3 shot at {args.plate3_shot:g} s")
         res = sweeps.fig11(grid, plate3_shot_s=args.plate3_shot, t_end=args.t_end)
@@ -66,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {out}: {len(grid)} trials, {n_over} spin over the top; "
               + (f"first bifurcation at a third shot of ~{b:.3f} s" if b is not None else "no bifurcation in this range"))
     else:
-        grid = _grid(args.t_from if args.t_from is not None else 0.1, args.t_to if args.t_to is not None else 1.5, args.step or 0.02, "map")
+        grid = _grid(args.t_from if args.t_from is not None else 0.1, args.t_to if args.t_to is not None else 1.5, args.step if args.step is not None else 0.02, "map")
+        _check_size(len(grid) * (len(grid) - 1) // 2, args.t_end, sweeps.MAP_FPS)  # only third shot after second
         m = sweeps.shot_time_map(grid, grid, t_end=args.t_end)
         sweeps.plot_map(m, str(out), args.measure)
         valid = m["turns_over_top"] >= 0
