@@ -214,6 +214,17 @@ def test_recover_refuses_missing_file_and_same_output(tmp_path, capsys):
     assert "must differ" in capsys.readouterr().err
 
 
+def test_recover_refuses_unwritable_outputs_with_exit_2(tmp_path, capsys):
+    p = tmp_path / "s.mcap"
+    SessionLog(p).close()
+    for out, needle in ((tmp_path, "is a directory"), (p / "o.mcap", "is a file, not a directory"),
+                        (tmp_path / "none" / "o.mcap", "does not exist")):
+        assert cli_main(["recover", str(p), "-o", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["s.mcap"]  # nothing half-written left behind
+
+
 def test_architecture_table_lists_every_topic_schema_and_field():
     """docs/ARCHITECTURE.md is what the analysis layer reads: keep it in sync with schemas.py."""
     from pathlib import Path

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..errors import BadInput
+from ..cliargs import output_file
 
 
 def register(sub) -> None:
@@ -20,9 +20,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from ..logging.reader import recover
 
-    if not args.output:
-        raise BadInput("-o OUT.mcap: an output path is required")
-    r = recover(args.log, args.output)
+    r = recover(args.log, output_file(args.output))
     state = "complete (had a footer)" if r.complete else f"torn ({r.torn_reason})"
     print(f"{r.source}: {state}")
     print(f"saved {r.messages} messages on {len(r.messages_per_topic)} topics, {r.schemas} schemas, {r.channels} channels, "

@@ -156,8 +156,14 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike) -> RecoverySummary:
         raise BadInput(f"-o {dst}: the output must differ from the input (the input is the only copy of the data)")
     s = salvage(src)
     tmp = dst + ".tmp"
-    write_salvage(s, tmp)
-    os.replace(tmp, dst)
+    try:
+        write_salvage(s, tmp)
+        os.replace(tmp, dst)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise BadInput(f"-o {dst}: cannot write the recovered log ({exc.strerror or exc}); "
+                       "give a writable file path in an existing directory") from None
     return summarise(s, dst)
 
 
