@@ -41,7 +41,8 @@ def output_dir(path: str | Path, option: str = "-o") -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise BadInput(f"{option} {out}: cannot create this directory ({exc.strerror or exc})") from None
+        raise BadInput(f"{option} {out}: cannot create this directory ({exc.strerror or exc}); "
+                       "give a folder you can write to") from None
     return out
 
 

@@ -114,3 +114,11 @@ def test_resume_with_a_changed_protocol_is_refused(small_run, platform_cmd, tmp_
     again = subprocess.run(platform_cmd + ["run", str(changed), "--out", str(out), "--participant", "P01", "--resume"],
                            capture_output=True, text=True, timeout=60)
     assert again.returncode == 2 and "changed since the session started" in again.stderr and "Traceback" not in again.stderr
+
+
+def test_out_that_is_a_file_is_bad_input(small_run, platform_cmd, tmp_path):
+    proto, _, _ = small_run
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("")
+    r = subprocess.run(platform_cmd + ["run", str(proto), "--out", str(blocker)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--out" in r.stderr and str(blocker) in r.stderr and "Traceback" not in r.stderr

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..cliargs import output_dir
 from ..errors import BadInput
 
 
@@ -98,9 +99,12 @@ def run(args) -> int:
     resolved = protocol.model_dump(mode="json")
     disp = protocol.display
     for pid in pids:
-        plan = plan_session(protocol, pid, ledger_path(protocol, base_dir), session=args.session)
-        trials = plan.trials
         base = output_path(protocol, pid, args.session, base_dir)
+        ledger = ledger_path(protocol, base_dir)
+        for folder in dict.fromkeys((ledger.parent, base.parent)):  # before anything is written: exit 2, not a traceback
+            output_dir(folder, "--out")
+        plan = plan_session(protocol, pid, ledger, session=args.session)
+        trials = plan.trials
         parts = existing_parts(base)
         finished: dict[int, dict[str, Any]] = {}
         part, path, earlier = 1, base, []
