@@ -82,3 +82,15 @@ def test_cli_bad_input_is_exit_2_naming_the_option(capsys):
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     assert main(["selftest", "--device", "97"]) == 2
     assert "camera device 97" in capsys.readouterr().err
+
+
+def test_cli_bad_output_and_runaway_options_exit_2_before_the_test_runs(tmp_path, capsys):
+    from motorlab.cli import main
+
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for args, needle in ((["-o", str(tmp_path)], "is a directory"), (["-o", str(blocker / "x.json")], "not a directory"),
+                         (["--flashes", "100000000"], "--flashes"), (["--latency", "nan"], "--latency=nan")):
+        assert main(["selftest", *args]) == 2
+        cap = capsys.readouterr()
+        assert needle in cap.err and "latency_s" not in cap.out  # refused before measuring

@@ -18,7 +18,10 @@ import sys
 import time
 from pathlib import Path
 
+from motorlab.cliargs import output_dir, output_file
 from motorlab.errors import BadInput
+
+MAX_FLASHES = 10_000  # a typo (--flashes 1e8) must not run for hours
 
 
 def register(sub) -> None:
@@ -47,8 +50,12 @@ def register(sub) -> None:
 def _check(args) -> None:
     from ..simrig.flash_latency import MAX_ROUND_TRIP_S, MIN_FLASHES
 
-    if args.flashes < MIN_FLASHES:
-        raise BadInput(f"option --flashes={args.flashes}: need at least {MIN_FLASHES} flashes for a median")
+    if not MIN_FLASHES <= args.flashes <= MAX_FLASHES:
+        raise BadInput(f"option --flashes={args.flashes}: must lie in [{MIN_FLASHES}, {MAX_FLASHES}] "
+                       f"(at least {MIN_FLASHES} for a median)")
+    for option, value in (("--latency", args.latency), ("--display-lag", args.display_lag)):
+        if not math.isfinite(value):
+            raise BadInput(f"option {option}={value}: must be a finite number of seconds")
     if not 0 <= args.drop_rate < 0.9:
         raise BadInput(f"option --drop-rate={args.drop_rate}: must lie in [0, 0.9)")
     if not 5 <= args.fps <= 240:
@@ -59,9 +66,12 @@ def _check(args) -> None:
         raise BadInput(f"option --jitter={args.jitter}: must lie in [0, 0.02] s")
     if not 0 <= args.display_lag <= args.latency:
         raise BadInput(f"option --display-lag={args.display_lag}: must lie in [0, --latency={args.latency}] s")
-    if not args.display_lag <= args.latency <= MAX_ROUND_TRIP_S or not math.isfinite(args.latency):
+    if not args.display_lag <= args.latency <= MAX_ROUND_TRIP_S:
         raise BadInput(f"option --latency={args.latency}: must lie in [--display-lag, {MAX_ROUND_TRIP_S}] s "
                        "(flashes are spaced for round trips up to that)")
+    if args.out:  # checked before the test runs, not after
+        output_dir(Path(args.out).parent, "-o")
+        output_file(args.out)
 
 
 def run(args) -> int:
@@ -98,7 +108,6 @@ def _write(out: dict, path_arg: str | None) -> None:
         return
     path = Path(path_arg)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(out, indent=2) + "\n")
     except OSError as exc:
         raise BadInput(f"-o {path_arg}: cannot write the result: {exc.strerror or exc}") from exc
