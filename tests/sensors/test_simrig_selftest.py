@@ -93,4 +93,4 @@ def test_cli_bad_output_and_runaway_options_exit_2_before_the_test_runs(tmp_path
                          (["--flashes", "100000000"], "--flashes"), (["--latency", "nan"], "--latency=nan")):
         assert main(["selftest", *args]) == 2
         cap = capsys.readouterr()
-        assert needle in cap.err and "latency_s" not in cap.out  # refused before measuring
+        assert needle in cap.err.replace("\n", " ") and "latency_s" not in cap.out  # refused before measuring
