@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Sequence
+from typing import Any, ClassVar, Mapping, Sequence
 
 
 # ---------------------------------------------------------------------------
@@ -97,6 +97,27 @@ def _check_number(value: Any, low: float | None, high: float | None, integer: bo
 
 def defaults(params: Sequence[Param]) -> dict[str, Any]:
     return {p.name: p.default for p in params}
+
+
+def resolve(params: Sequence[Param], given: Mapping[str, Any], owner: str, what: str = "setting") -> dict[str, Any]:
+    """The declared defaults overridden by ``given``, every value checked.
+
+    For a plugin's ``configure``/``reset``: an unknown name or an invalid
+    value raises BadInput naming ``owner`` (e.g. "sensor simulated_rig"),
+    the field and what would be valid.
+    """
+    from .errors import BadInput
+
+    declared = {p.name: p for p in params}
+    unknown = sorted(set(given) - set(declared))
+    if unknown:
+        raise BadInput(f"{owner}: unknown {what}(s) {', '.join(unknown)}; valid: {', '.join(declared)}")
+    merged = {**defaults(params), **given}
+    for name, value in merged.items():
+        why = declared[name].check(value)
+        if why:
+            raise BadInput(f"{owner}: {what} {name}={value!r} is {why}; valid: {declared[name].describe_valid()}")
+    return merged
 
 
 # ---------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import threading
 import time
 from typing import Any
 
-from .api import Param, Sensor, SensorContext, SensorEvent, SensorHealth
+from .api import Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
 
 
 class ScriptedHitSensor(Sensor):
@@ -50,12 +50,7 @@ class ScriptedHitSensor(Sensor):
         self._fail_pending = False
 
     def configure(self, settings: dict[str, Any], context: SensorContext) -> None:
-        s = {p.name: p.default for p in self.settings}
-        unknown = set(settings) - set(s)
-        if unknown:
-            raise ValueError(f"scripted_hits: unknown settings {sorted(unknown)}; valid: {sorted(s)}")
-        s.update(settings)
-        self._s = s
+        self._s = resolve(self.settings, settings, "sensor scripted_hits")
         self._ctx = context
 
     def start(self) -> None:

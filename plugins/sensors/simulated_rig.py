@@ -20,7 +20,7 @@ import threading
 import traceback
 from typing import Any
 
-from motorlab.api import Sensor, SensorContext, SensorEvent, SensorHealth
+from motorlab.api import Sensor, SensorContext, SensorEvent, SensorHealth, resolve
 from motorlab.errors import BadInput
 
 from .simrig.session import SETTINGS, RigSession
@@ -46,16 +46,7 @@ class SimulatedRigSensor(Sensor):
 
     # -- configuration -------------------------------------------------------
     def configure(self, settings: dict[str, Any], context: SensorContext) -> None:
-        known = {p.name: p for p in SETTINGS}
-        unknown = sorted(set(settings) - set(known))
-        if unknown:
-            raise BadInput(f"sensor simulated_rig: unknown setting(s) {', '.join(unknown)}; valid: {', '.join(known)}")
-        merged = {p.name: p.default for p in SETTINGS}
-        merged.update(settings)
-        for name, value in merged.items():
-            why = known[name].check(value)
-            if why:
-                raise BadInput(f"sensor simulated_rig: setting {name}={value!r} is {why}; valid: {known[name].describe_valid()}")
+        merged = resolve(SETTINGS, settings, "sensor simulated_rig")
         if merged["exposure_s"] > 1.0 / merged["camera_fps"] + 1e-12:
             raise BadInput(
                 f"sensor simulated_rig: exposure_s={merged['exposure_s']} exceeds the frame period "

@@ -28,6 +28,25 @@ def test_example_plugin_passes_check_target(example_plugin):
     assert rep.plugin == "swinging_plate" and len(rep.passed) >= 6 and not rep.warnings
 
 
+def test_plugins_refuse_unknown_and_invalid_settings_naming_the_field(example_plugin):
+    from swinging_plate.target import SwingingPlate
+
+    from motorlab.clock import SessionClock
+    from motorlab.api import SensorContext
+    from motorlab.errors import BadInput
+
+    ctx = SensorContext(clock=SessionClock())
+    with pytest.raises(BadInput, match=r"sensor scripted_hits: unknown setting\(s\) latncy_s; valid: activator_after_s"):
+        ScriptedHitSensor().configure({"latncy_s": 0.1}, ctx)
+    with pytest.raises(BadInput, match=r"setting latency_s=-1 is below the minimum; valid: a finite number >= 0"):
+        ScriptedHitSensor().configure({"latency_s": -1}, ctx)
+    with pytest.raises(BadInput, match=r"target swinging_plate: parameter amplitude_deg=90 is above the maximum"):
+        SwingingPlate().reset({"amplitude_deg": 90}, seed=0)
+    plate = SwingingPlate()
+    plate.reset({"amplitude_deg": 30}, seed=0)  # valid values still go through, defaults fill the rest
+    assert abs(abs(plate.state()["theta"]) - math.radians(30)) < 1e-12
+
+
 def _subclass(**overrides):
     from swinging_plate.target import SwingingPlate
 

@@ -17,7 +17,7 @@ import math
 import random
 from typing import Any
 
-from motorlab.api import HitResult, Param, Shape, Target
+from motorlab.api import HitResult, Param, Shape, Target, resolve
 
 _MAX_SUBSTEP_S = 1.0 / 480.0
 
@@ -52,12 +52,7 @@ class SwingingPlate(Target):
 
     # -- life cycle ----------------------------------------------------------
     def reset(self, params: dict[str, Any], seed: int) -> None:
-        p = {q.name: q.default for q in self.parameters}
-        unknown = set(params) - set(p)
-        if unknown:
-            raise ValueError(f"swinging_plate: unknown parameters {sorted(unknown)}; valid: {sorted(p)}")
-        p.update(params)
-        self._p = p
+        p = self._p = resolve(self.parameters, params, "target swinging_plate", "parameter")
         sign = 1.0 if random.Random(seed).random() < 0.5 else -1.0
         self._theta = sign * math.radians(p["amplitude_deg"])
         self._omega = 0.0
