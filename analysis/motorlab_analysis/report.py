@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Iterable
 
+from motorlab.cliargs import output_dir
 from motorlab.errors import BadInput
 
 from . import figures
@@ -22,11 +23,10 @@ def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool 
     session, or for every trial with ``all_trials``; the hit-offset and split
     figures pool every session.
     """
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():  # before the (slow) load
+        raise BadInput(f"{out_dir}: exists and is not a directory; give -o a directory to write the report into")
     data = load_session(list(logs))
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise BadInput(f"{out}: exists and is not a directory; give -o a directory to write the report into")
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(out_dir, "-o")
     tables = session_tables(data, include_topics=parquet)
     written: list[Path] = []
 

@@ -49,6 +49,17 @@ def test_report_bad_input_exits_2_without_traceback(tmp_path, capsys):
     assert "not an MCAP" in capsys.readouterr().err
 
 
+
+def test_report_output_that_cannot_be_a_directory_exits_2(two_sessions, tmp_path, capsys):
+    log = str(two_sessions[1][0][0])
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for out in (blocker, blocker / "sub"):
+        assert main(["report", log, "-o", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "not a directory" in err.replace("\n", " ").lower() and "Traceback" not in err
+
+
 def test_report_on_another_target_plugin(tmp_path):
     """A one-plate pendulum target (state theta, omega; one shape 'plate'): nothing Death-Star specific is assumed."""
     from motorlab.logging import SessionLog
