@@ -99,6 +99,10 @@ def test_bad_files_exit_2(tmp_path, video_24, capsys):
     assert "junk.mkv" in capsys.readouterr().err
     assert platform(["track", str(video_24.path), "-o", str(tmp_path / "t.csv")]) == 2  # no dataset.yaml, no --start-dataset
     assert "--start-dataset" in capsys.readouterr().err
+    assert platform(["track", str(tmp_path), "-o", str(tmp_path / "t.csv"), "--start-dataset"]) == 2
+    assert "is a directory" in capsys.readouterr().err
+    assert platform(["track", "--demo", str(junk)]) == 2  # --demo needs a folder
+    assert "--demo" in capsys.readouterr().err
 
 
 def test_shot_times_can_be_given_instead_of_detected(tmp_path, video_24, shots):

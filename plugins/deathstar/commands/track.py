@@ -149,8 +149,9 @@ def run_demo(folder: Path) -> int:
     from deathstar.video.pipeline import track_trial
     from deathstar.video.renderer import RenderSettings, render_trial
 
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    from motorlab.cliargs import output_dir
+
+    folder = output_dir(folder, "--demo")
     shots = [(-0.1, 4), (0.6, 1), (1.3, 5), (1.9, 2), (2.6, 3)]
     video = folder / "demo.mkv"
     print(f"rendering {video} (320x240, 23.976 fps, 4.5 s of motion) ...")

@@ -83,6 +83,8 @@ class VideoWriter:
 
 def _open(path: Path):
     path = Path(path)
+    if path.is_dir():
+        raise BadInput(f"{path}: is a directory; give a video file (anything FFmpeg reads)")
     if not path.is_file():
         raise BadInput(f"{path}: no such video file")
     try:
