@@ -33,12 +33,6 @@ def speed_factor(t, duration: float) -> np.ndarray:
     return 30.0 * tau**2 * (1.0 - tau) ** 2 / duration
 
 
-def acceleration_factor(t, duration: float) -> np.ndarray:
-    """d2s/dt2: multiply by the amplitude to get the acceleration."""
-    tau = _tau(t, duration)
-    return 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / duration**2
-
-
 def point(start, end, t, duration: float) -> np.ndarray:
     """Position(s) between 2-D points ``start`` and ``end`` at time(s) ``t``: shape (..., 2)."""
     start = np.asarray(start, dtype=float)
