@@ -49,8 +49,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 
 def fail_bad_input(message: str) -> int:
-    text = " ".join(str(message).split("\n")) if "\n" not in str(message).strip() else str(message)
-    print("error: " + textwrap.fill(text, width=100) if "\n" not in text else "error: " + text, file=sys.stderr)
+    """One wrapped paragraph on stderr; a message laid out in lines (a list of problems) keeps its lines."""
+    text = str(message).strip()
+    print("error: " + (text if "\n" in text else textwrap.fill(text, width=100)), file=sys.stderr)
     return 2
 
 
