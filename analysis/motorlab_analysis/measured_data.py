@@ -18,10 +18,9 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from deathstar.events_csv import read_events  # the events format is the Death Star's
 from motorlab.errors import BadInput
 
-N_PLATES = 5
-FIRST_PLATE = 4  # the coloured plate, always shot first (its departure defines t = 0)
 ANGLE_COLUMNS = ("theta1", "theta2")
 
 
@@ -116,26 +115,9 @@ def read_trial(folder: Path, name: str) -> MeasuredTrial:
         raise BadInput(f"{path}: every theta1/theta2 cell is empty; nothing was tracked")
 
     epath = folder / f"{name}.events.csv"
-    ev = _read_csv(epath, ("t", "plate"), "trial events")
-    if len(ev) == 0:
-        raise BadInput(f"{epath}: no shots; the first row must be plate {FIRST_PLATE} at t = -shot_to_departure_s")
-    et = _numeric_column(ev, "t", epath, allow_nan=False)
-    plates = _numeric_column(ev, "plate", epath, allow_nan=False)
-    for i, p in enumerate(plates):
-        if not float(p).is_integer() or not 1 <= p <= N_PLATES:
-            raise BadInput(f"{epath}, line {i + 2}, column 'plate': {p:g} is not a plate number; valid: 1..{N_PLATES}")
-    order = np.argsort(et, kind="stable")
-    if np.any(np.diff(et) < 0):
-        i = int(np.flatnonzero(np.diff(et) < 0)[0])
-        raise BadInput(f"{epath}, line {i + 3}: t = {et[i + 1]:g} is earlier than the row before; shots must be in time order")
-    shots = [(float(et[i]), int(plates[i])) for i in order]
-    if shots[0][1] != FIRST_PLATE:
-        raise BadInput(f"{epath}, line 2: the first shot knocks off plate {shots[0][1]}; it must be plate {FIRST_PLATE}, whose departure defines t = 0")
-    seen: dict[int, int] = {}
-    for i, (_, p) in enumerate(shots):
-        if p in seen:
-            raise BadInput(f"{epath}, line {i + 2}: plate {p} is knocked off twice (first on line {seen[p] + 2}); each plate leaves once")
-        seen[p] = i
+    if not epath.is_file():
+        raise BadInput(f"{epath}: trial events file is missing (listed under 'trials' in dataset.yaml)")
+    shots = read_events(epath, strict=True)
     return MeasuredTrial(name=name, t=t, angles=angles, shots=shots)
 
 

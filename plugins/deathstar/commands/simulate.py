@@ -9,7 +9,6 @@ t = -shot_to_departure_s); OUT.csv has ``t,theta1,theta2`` sampled at
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from pathlib import Path
@@ -20,6 +19,7 @@ from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
 from .. import dynamics
+from ..events_csv import FIRST_PLATE, read_events  # read_events also stays importable from here
 
 DEFAULT_FPS = 100.0
 DEFAULT_T_END = 5.0
@@ -45,48 +45,6 @@ def register(sub) -> None:
                    help=f"integration method: {', '.join(sorted(dynamics.INTEGRATORS))} (default {dynamics.DEFAULT_INTEGRATOR}; heun is the paper's Eq. 17)")
     p.add_argument("--dt", type=float, default=None, help="integration step in s (default: rk4 1/240, heun 1/60)")
     p.set_defaults(func=run)
-
-
-def read_events(path: Path) -> list[tuple[float, int]]:
-    """Shots (t, plate) from a ``t,plate`` CSV; errors name the file, line and field."""
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise BadInput(f"{path}: no such file; give a CSV of shots with columns t,plate (shared/spec/measured-data.md)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"{path}: cannot read it as UTF-8 text ({exc}); give a CSV with columns t,plate") from None
-    rows = list(csv.reader(text.splitlines()))
-    rows = [(i + 1, r) for i, r in enumerate(rows) if any(c.strip() for c in r)]
-    if not rows:
-        raise BadInput(f"{path}: the file is empty; it needs a header line 't,plate' and one row per shot")
-    header = [c.strip().lower() for c in rows[0][1]]
-    if "t" not in header or "plate" not in header:
-        raise BadInput(f"{path}, line {rows[0][0]}: header is {','.join(rows[0][1])!r}; it must name the columns t and plate (e.g. 't,plate')")
-    it, ip = header.index("t"), header.index("plate")
-    shots: list[tuple[float, int]] = []
-    seen: dict[int, int] = {}
-    for line, r in rows[1:]:
-        if len(r) != len(header):
-            raise BadInput(f"{path}, line {line}: {len(r)} fields, expected {len(header)} ({','.join(header)})")
-        try:
-            t = float(r[it])
-        except ValueError:
-            raise BadInput(f"{path}, line {line}, column t: {r[it].strip()!r} is not a number (seconds)") from None
-        if not math.isfinite(t):
-            raise BadInput(f"{path}, line {line}, column t: {r[it].strip()!r} is not finite; give the time the shot was heard in seconds")
-        raw = r[ip].strip()
-        try:
-            plate_f = float(raw)
-        except ValueError:
-            raise BadInput(f"{path}, line {line}, column plate: {raw!r} is not a plate number; valid: 1, 2, 3, 4, 5") from None
-        if not plate_f.is_integer() or not 1 <= plate_f <= dynamics.N_PLATES:
-            raise BadInput(f"{path}, line {line}, column plate: {raw!r} is not a plate number; valid: 1, 2, 3, 4, 5")
-        plate = int(plate_f)
-        if plate in seen:
-            raise BadInput(f"{path}, line {line}: plate {plate} is shot again (first on line {seen[plate]}); each plate leaves the star once")
-        seen[plate] = line
-        shots.append((t, plate))
-    return shots
 
 
 def parse_params(items: list[str]) -> dynamics.StarParams:
@@ -119,8 +77,8 @@ def run(args: argparse.Namespace) -> int:
                        f"at most {MAX_STEPS:g} (valid: dt >= t-end / {MAX_STEPS:g})")
     params = parse_params(args.param)
     shots = read_events(Path(args.events))
-    if shots and min(shots)[1] != 4:
-        print(f"warning: {args.events}: the first shot is plate {min(shots)[1]}, not the colored plate 4; "
+    if shots and min(shots)[1] != FIRST_PLATE:
+        print(f"warning: {args.events}: the first shot is plate {min(shots)[1]}, not the colored plate {FIRST_PLATE}; "
               "it still defines t = 0 (it leaves the star then)", file=sys.stderr)
     out = output_file(args.out)
     t_out = np.arange(n + 1) / args.fps
