@@ -78,3 +78,15 @@ def test_detect_bad_inputs_exit_2(video, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "Traceback" not in err and "homography" in err
     assert not out.exists()
+
+
+def test_detect_output_path_checked_before_reading_the_video(tmp_path, capsys):
+    # motorlab.cliargs.output_file: the same -o messages as every other command
+    video = tmp_path / "never_read.avi"
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for out, needle in ((tmp_path, "is a directory"), (tmp_path / "no" / "h.csv", "does not exist"),
+                        (blocker / "h.csv", "is a file, not a directory")):
+        assert main(["detect", str(video), "-o", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"-o {out}" in err and needle in err and "Traceback" not in err

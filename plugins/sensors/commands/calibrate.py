@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
 
@@ -106,9 +107,7 @@ def run(args) -> int:
         raise BadInput("calibrate: give --image PHOTO or --camera INDEX (or only --board-out to write the board)")
     if not args.out:
         raise BadInput("calibrate: -o CAL.json is required to save the calibration")
-    out = Path(args.out)
-    if not out.parent.exists():
-        raise BadInput(f"-o {out}: directory {out.parent} does not exist")
+    out = output_file(args.out)
     if args.image is not None:
         img, source = _read_image(args.image), str(args.image)
     else:

@@ -12,6 +12,7 @@ import csv
 import dataclasses
 from pathlib import Path
 
+from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
 PRIME_FRAMES = 15  # frames whose median and MAD seed the background
@@ -87,9 +88,7 @@ def detect_video(video: str | Path, homography=None, fps: float | None = None, d
 
 
 def run(args) -> int:
-    out = Path(args.out)
-    if not out.parent.exists():
-        raise BadInput(f"-o {out}: directory {out.parent} does not exist")
+    out = output_file(args.out)
     if args.fps is not None and not (0 < args.fps <= 2000):
         raise BadInput(f"--fps {args.fps}: must be a frame rate in (0, 2000]")
     det = {} if args.k_sigma is None else {"k_sigma": args.k_sigma}
