@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from motorlab.api import Param, Sensor, SensorContext, SensorEvent, SensorHealth
+from motorlab.api import Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
 from motorlab.errors import BadInput
 
 from . import __version__
@@ -65,16 +65,7 @@ class NIRCameraSensor(Sensor):
     # -- configuration -----------------------------------------------------------
 
     def configure(self, settings: dict[str, Any], context: SensorContext) -> None:
-        s = {p.name: p.default for p in self.settings}
-        unknown = sorted(set(settings) - set(s))
-        if unknown:
-            raise BadInput(f"sensor nir_camera: unknown setting(s) {', '.join(unknown)}; valid settings: {', '.join(s)}")
-        for p in self.settings:
-            if p.name in settings:
-                why = p.check(settings[p.name])
-                if why:
-                    raise BadInput(f"sensor nir_camera: setting {p.name}={settings[p.name]!r} is {why}; valid: {p.describe_valid()}")
-        s.update(settings)
+        s = resolve(self.settings, settings, "sensor nir_camera")
         src = str(s["source"]).strip()
         if not src.isdigit() and not Path(src).is_file():
             raise BadInput(f"sensor nir_camera: setting source={src!r} is neither a camera index (0, 1, ...) nor an existing video file")

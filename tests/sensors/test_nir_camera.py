@@ -80,11 +80,11 @@ def test_hits_from_video_with_calibration_and_latency(video, tmp_path):
 
 def test_bad_settings_are_bad_input(video, tmp_path):
     ctx = SensorContext(clock=SessionClock())
-    with pytest.raises(BadInput, match="sourse.*valid settings"):
+    with pytest.raises(BadInput, match=r"sensor nir_camera: unknown setting\(s\) sourse; valid: source, exposure_s, gain"):
         NIRCameraSensor().configure({"sourse": "0"}, ctx)
     with pytest.raises(BadInput, match="neither a camera index"):
         NIRCameraSensor().configure({"source": str(tmp_path / "missing.avi")}, ctx)
-    with pytest.raises(BadInput, match="k_sigma"):
+    with pytest.raises(BadInput, match=r"sensor nir_camera: setting k_sigma=0.5 is below the minimum; valid: a finite number >= 3"):
         NIRCameraSensor().configure({"source": str(video), "k_sigma": 0.5}, ctx)
     bad = tmp_path / "bad.json"
     bad.write_text("[[1, 2], [3, 4]]")
