@@ -31,20 +31,34 @@ def register(sub) -> None:
 
 
 def _calibration(protocol: Any) -> dict[str, Any] | None:
+    """Each sensor's calibration file, {plugin: {path, content}}, for the sensors and the log.
+
+    load_protocol has checked each file exists and holds a JSON object; it is read
+    again here, so a file changed or removed since then is refused too, never
+    silently dropped (the session would run uncalibrated).
+    """
     cal: dict[str, Any] = {}
-    for s in protocol.sensors:
+    for i, s in enumerate(protocol.sensors):
         path = getattr(s, "calibration", None)
         if not path:
             continue
         p = Path(path)
         if not p.is_absolute() and getattr(protocol, "base_dir", None):
             p = Path(protocol.base_dir) / p
-        entry: dict[str, Any] = {"path": str(p)}
+        where = f"{p} (sensors[{i}].calibration, sensor {s.plugin})"
+        fix = "give the JSON file written by `platform calibrate`, or remove 'calibration:' to run uncalibrated"
         try:
-            entry["content"] = json.loads(p.read_text())
-        except (OSError, ValueError):
-            pass
-        cal[s.plugin] = entry
+            content = json.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise BadInput(f"{where}: calibration file not found; {fix}") from None
+        except OSError as exc:
+            raise BadInput(f"{where}: cannot read the calibration file ({exc.strerror or exc}); {fix}") from None
+        except ValueError as exc:  # JSONDecodeError and UnicodeDecodeError
+            raise BadInput(f"{where}: calibration file is not valid JSON ({exc}); {fix}") from None
+        if not isinstance(content, dict):
+            kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(type(content), "a number")
+            raise BadInput(f"{where}: calibration file holds {kind}, not a JSON object; {fix}")
+        cal[s.plugin] = {"path": str(p), "content": content}
     return cal or None
 
 
@@ -92,6 +106,7 @@ def run(args) -> int:
     if args.headless or not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         os.environ["SDL_VIDEODRIVER"] = os.environ.get("SDL_VIDEODRIVER") or "dummy"
     protocol = load_protocol(args.protocol)
+    calibration = _calibration(protocol)  # before any participant's folders, ledger or log are touched
     base_dir = Path(args.out)
     everyone = participants(protocol)
     pids = [args.participant] if args.participant else everyone
@@ -148,7 +163,7 @@ def run(args) -> int:
             projector_size=tuple(disp.projector_size),
             fullscreen=bool(disp.fullscreen),
             frame_rate_hz=float(disp.fps),
-            calibration=_calibration(protocol),
+            calibration=calibration,
             realtime=not args.no_realtime,
         )
         err.print(f"[bold]{pid}[/]: {len(trials) - len(finished)} trials, about {plan.estimated_duration_s():.0f} s at most, log {path}")
