@@ -234,6 +234,8 @@ class SensorContext:
     ``target_view(t_s)`` returns the target's shapes at a trial time; only
     simulated sensors (the synthetic shooter) may use it.
     ``trial_time_s(t_ns)`` converts session ns to trial seconds.
+    ``calibration`` is the content (a JSON object) of the calibration file the
+    protocol names for this sensor (``sensors[i].calibration``), or None.
     """
 
     clock: Any  # motorlab.clock.SessionClock

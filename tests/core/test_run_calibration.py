@@ -71,3 +71,43 @@ def test_run_exits_2_before_writing_anything(lab, tmp_path, monkeypatch, capsys)
     err = capsys.readouterr().err
     assert str(cal) in " ".join(err.split()) and "Traceback" not in err
     assert not out.exists()  # no participant folder, ledger or log
+
+
+def test_each_sensor_is_configured_with_its_own_calibration_content(lab):
+    """The sensor sees its file's content (e.g. the homography), not the map of every sensor's files."""
+    from motorlab.api import SensorContext
+    from motorlab.scheduler.session import context_for
+
+    proto, cal = lab
+    cals = _calibration(load_protocol(proto))
+    base = SensorContext(clock=None, seed=7)
+    got = context_for(base, "nir_camera", cals)
+    assert got.calibration == HOMOGRAPHY and got.seed == 7
+    assert context_for(base, "simulated_rig", cals).calibration is None
+    assert base.calibration is None  # the shared context is not changed
+
+
+def test_nir_camera_maps_hits_with_the_protocol_calibration(lab, tmp_path):
+    """End of the chain: nir_camera configured from the protocol's file uses its homography."""
+    from motorlab.api import SensorContext
+    from motorlab.clock import SessionClock
+    from motorlab.scheduler.session import context_for
+    from sensors.nir_camera import NIRCameraSensor
+
+    proto, cal = lab
+    scale = {"homography": [[2, 0, 10], [0, 2, 20], [0, 0, 1]]}
+    cal.write_text(json.dumps(scale))
+    ctx = context_for(SensorContext(clock=SessionClock()), "nir_camera", _calibration(load_protocol(proto)))
+    video = tmp_path / "blank.avi"
+    import cv2
+    import numpy as np
+
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30, (64, 48), isColor=False)
+    for _ in range(3):
+        w.write(np.zeros((48, 64), np.uint8))
+    w.release()
+    sensor = NIRCameraSensor()
+    sensor.configure({"source": str(video)}, ctx)
+    mapping = sensor._mapping
+    assert mapping is not None
+    assert np.allclose(mapping(np.array([[1.0, 1.0]])), [[12.0, 22.0]])

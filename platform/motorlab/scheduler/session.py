@@ -8,6 +8,8 @@ name through entry points.
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import os
 import platform as _stdlib_platform
@@ -58,6 +60,14 @@ class SessionConfig:
     headless_screen_s: float = 0.5  # a screen waits this long when no one can press a key
     threaded_log: bool = False
     realtime: bool = True  # ask for SCHED_FIFO for the frame loop (best effort)
+
+
+def context_for(ctx: SensorContext, sensor: str, calibration: dict[str, Any] | None) -> SensorContext:
+    """The context one sensor is configured with: ``calibration`` is the content of
+    that sensor's own calibration file (``{plugin: {path, content}}`` from the
+    protocol), or None when the protocol names none for it."""
+    own = (calibration or {}).get(sensor)
+    return dataclasses.replace(ctx, calibration=dict(own["content"]) if own else None)
 
 
 @dataclass
@@ -134,7 +144,7 @@ class SessionRunner:
             for name in sorted({str(t.target) for t in trials}):
                 self._target(name)
             for name, settings in sensors:
-                hub.add(name, registry.load("sensor", name), settings, ctx)
+                hub.add(name, registry.load("sensor", name), settings, context_for(ctx, name, cfg.calibration))
             display = Display(cfg.projector_size, cfg.fullscreen, title=f"{cfg.study} - {cfg.participant}", headless=cfg.headless)
         except BaseException:
             if display is not None:
