@@ -7,7 +7,9 @@
    (step + state + shapes + a past-time hit test), against the 16.7 ms frame
    budget and against the vectorised numpy path at N = 1.
 2. Batch: trial-steps per second of dynamics.simulate (compiled, parallel over
-   trials) against a per-trial scipy.integrate.solve_ivp (DOP853, piecewise
+   trials; blocks of trials in lockstep with vectorised polynomial sin/cos)
+   against the previous compiled layout (one trial per loop iteration, libm
+   sin/cos), timed alternately in the same run, and against a per-trial scipy.integrate.solve_ivp (DOP853, piecewise
    between departures) loop at equal accuracy: the loop's rtol is the loosest
    whose RMS error against a tight reference is no worse than the batch's.
 """
@@ -86,7 +88,17 @@ def bench_batch(n_trials: int, n_scipy: int, t_end: float) -> dict[str, float]:
     sched = dynamics.PlateSchedule(dep, np.zeros(n_trials))
     p = dynamics.StarParams()
     dynamics.simulate(t_out, dynamics.PlateSchedule(dep[:2], np.zeros(2)), p)  # compile / warm
-    t_batch = _best(lambda: dynamics.simulate(t_out, sched, p), repeat=3)
+    # Alternate new and old layouts so both see the same machine load.
+    pb, x_rest = p.broadcast(n_trials), np.tile(dynamics.REST_STATE, (n_trials, 1))
+
+    def per_trial_run():
+        dynamics._simulate_compiled(t_out, sched, pb, x_rest, 0, dynamics.DEFAULT_DT["rk4"], "raise", lockstep=False)
+
+    per_trial_run()
+    t_batch = t_per_trial = np.inf
+    for _ in range(3):
+        t_batch = min(t_batch, _best(lambda: dynamics.simulate(t_out, sched, p), repeat=1))
+        t_per_trial = min(t_per_trial, _best(per_trial_run, repeat=1))
     c0 = time.process_time()  # CPU seconds over all threads: the intrinsic cost, less sensitive to a busy machine
     dynamics.simulate(t_out, sched, p)
     cpu_batch = time.process_time() - c0
@@ -114,6 +126,7 @@ def bench_batch(n_trials: int, n_scipy: int, t_end: float) -> dict[str, float]:
         "batch_s": t_batch,
         "batch_trial_steps_per_s": n_trials * steps / t_batch,
         "batch_trial_steps_per_cpu_s": n_trials * steps / cpu_batch,
+        "per_trial_trial_steps_per_s": n_trials * steps / t_per_trial,
         "batch_rms_err": err_batch,
         "scipy_rtol": rtol,
         "scipy_rms_err": err_scipy,
@@ -145,6 +158,8 @@ def main() -> None:
     b = bench_batch(n_trials, n_scipy, t_end)
     print(f"{'method':44s} {'trial-steps/s':>14s} {'RMS err (rad)':>14s}")
     print(f"{'dynamics.simulate rk4 1/240 s (compiled)':44s} {b['batch_trial_steps_per_s']:14.3e} {b['batch_rms_err']:14.2e}")
+    print(f"{'  previous layout: per trial, libm (same run)':44s} {b['per_trial_trial_steps_per_s']:14.3e}")
+    print(f"{'  ratio lockstep / per-trial layout':44s} {b['batch_trial_steps_per_s'] / b['per_trial_trial_steps_per_s']:14.2f} x")
     print(f"{'scipy DOP853 loop, rtol ' + format(b['scipy_rtol'], 'g'):44s} {b['scipy_trial_steps_per_s']:14.3e} {b['scipy_rms_err']:14.2e}")
     print(f"{'ratio batch / scipy loop':44s} {b['speedup']:14.1f} x   (goal >= 100 x)")
     print(f"{'batch vs goal 1e7 trial-steps/s':44s} {b['batch_trial_steps_per_s'] / 1e7:14.2f} x")

@@ -4,8 +4,9 @@ This is the one set of equations the whole project uses: the real-time
 target plugin, batch sweeps, `platform simulate` and the model-discrepancy
 fits of `platform diagnose` all run the one kernel :func:`_accel_kernel`:
 on numpy arrays (:func:`accelerations`, the vectorised :func:`simulate`
-path) or compiled by numba on scalars (the default :func:`simulate` path,
-parallel over trials, and :func:`substep`, the real-time step). A single
+path) or compiled by numba (the default :func:`simulate` path: blocks of
+trials in lockstep, vectorised across trials, parallel over blocks; and
+:func:`substep`, the real-time step, on scalars). A single
 trial is just N = 1; batch and single runs, and both paths, agree to
 round-off.
 
@@ -53,6 +54,7 @@ from __future__ import annotations
 
 import math
 import threading
+import types
 from dataclasses import dataclass, fields, replace
 from typing import Any, Iterable, Mapping
 
@@ -184,22 +186,21 @@ def generalised_forces(w1, w2, b1, b2, tau_c1, tau_c2):
     return v1 + c1, v2 + c2
 
 
-def _accel_kernel(th1, w1, th2, w2, P0, A, B, Q1, Q2, L1, L2, m_st, J_st, g, arm_mass):
+def _accel_kernel(c1, s1, cd, sd, w1, w2, P0, A, B, Q1, Q2, L1, L2, m_st, J_st, g, arm_mass):
     """THE equations of motion: (theta1'', theta2'') given the torques Q1, Q2.
 
     The only place the EOM are written. Pure arithmetic on floats or numpy
     arrays, so the vectorised path (:func:`accelerations`) calls it on
-    arrays and the compiled path (numba) on scalars. The plates enter only
-    through P0 = sum m_i, A = sum m_i cos((i-1) alpha), B = sum m_i sin((i-1) alpha):
-    with d = th1 - th2, P1 = cos(d) A - sin(d) B, P2 = sin(d) A + cos(d) B,
-    P4 = sin(th1) A + cos(th1) B, and cos(th2) = cos(th1 - d). Four
-    trigonometric calls per evaluation instead of fifteen.
+    arrays and the compiled path (numba) on scalars. The angles enter only
+    through c1, s1 = cos, sin(th1) and cd, sd = cos, sin(d), d = th1 - th2,
+    so each path computes those four with its own trigonometry (numpy, libm,
+    or the compiled batch path's polynomial :func:`_sincos_poly`). The plates
+    enter only through P0 = sum m_i, A = sum m_i cos((i-1) alpha),
+    B = sum m_i sin((i-1) alpha): P1 = cos(d) A - sin(d) B,
+    P2 = sin(d) A + cos(d) B, P4 = sin(th1) A + cos(th1) B, and
+    cos(th2) = cos(th1 - d). Four trigonometric values per evaluation instead
+    of fifteen.
     """
-    c1 = np.cos(th1)
-    s1 = np.sin(th1)
-    d = th1 - th2
-    cd = np.cos(d)
-    sd = np.sin(d)
     c2 = c1 * cd + s1 * sd
     P1 = cd * A - sd * B
     P2 = sd * A + cd * B
@@ -219,8 +220,10 @@ def accelerations(x: np.ndarray, masses: np.ndarray, p: StarParams) -> tuple[np.
     """(theta1'', theta2'') for states x (N,4) = [th1, th1', th2, th2'] and masses (N,5)."""
     masses = np.asarray(masses, dtype=float)
     Q1, Q2 = generalised_forces(x[..., 1], x[..., 3], p.b1, p.b2, p.tau_c1, p.tau_c2)
+    th1 = x[..., 0]
+    d = th1 - x[..., 2]
     return _accel_kernel(
-        x[..., 0], x[..., 1], x[..., 2], x[..., 3],
+        np.cos(th1), np.sin(th1), np.cos(d), np.sin(d), x[..., 1], x[..., 3],
         masses.sum(axis=-1), masses @ _COS_K, masses @ _SIN_K, Q1, Q2,
         p.L1, p.L2, p.m_st, p.J_st, p.g, p.arm_mass,
     )
@@ -380,37 +383,95 @@ def param_vector(p: StarParams) -> np.ndarray:
 
 
 @_njit
+def _mass_fraction_c(t_stage, t_mid, dep, ramp):
+    """Fraction of a plate's mass still on the star (departure start dep, ramp length ramp)."""
+    if ramp > 0.0:
+        return min(max((dep + ramp - t_stage) / ramp, 0.0), 1.0)
+    return 1.0 if t_mid < dep else 0.0
+
+
+@_njit
 def _plate_sums_c(t_stage, t_mid, dep, ramp, m_plate):
     """(P0, A, B) of one trial with the plate masses in effect at (t_stage, t_mid)."""
     P0 = 0.0
     A = 0.0
     B = 0.0
     for i in range(N_PLATES):
-        if ramp > 0.0:
-            frac = min(max((dep[i] + ramp - t_stage) / ramp, 0.0), 1.0)
-        else:
-            frac = 1.0 if t_mid < dep[i] else 0.0
-        m = m_plate * frac
+        m = m_plate * _mass_fraction_c(t_stage, t_mid, dep[i], ramp)
         P0 += m
         A += m * _COS_K[i]
         B += m * _SIN_K[i]
     return P0, A, B
 
 
+# Cody-Waite split of pi/2 (fdlibm's pio2_1, pio2_2, pio2_3: 33 significant bits
+# each, so n * pio2_1 and n * pio2_2 are exact for |n| < 2**20) and fdlibm's
+# minimax coefficients of sin and cos on [-pi/4, pi/4] (error < 1 ulp there).
+_TWO_OVER_PI = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e00
+_PIO2_2 = 6.07710050630396597660e-11
+_PIO2_3 = 2.02226624871116645580e-21
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+_SINCOS_POLY_MAX = 1.0e5  # rad; beyond (and for inf/nan) libm is used
+
+
+def _sincos_poly(x):
+    """(sin x, cos x) from one range reduction and two polynomials, branch-free.
+
+    libm's sin and cos are opaque calls LLVM cannot vectorise; this plain
+    arithmetic (fastmath off: no reassociation) vectorises across trials in
+    the compiled batch loop. Within 2 ulp of libm for |x| < _SINCOS_POLY_MAX;
+    callers use libm beyond that (inf/nan give nan, as libm does).
+    """
+    n = math.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3
+    z = r * r
+    sin_r = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    cos_r = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
+    # Quadrant q = n mod 4 picks (+-sin_r, +-cos_r). Blended with weights that are
+    # exactly 0 or 1 (so no rounding) rather than branches, which would stop vectorisation.
+    q = n - 4.0 * math.floor(0.25 * n)
+    odd = q - 2.0 * math.floor(0.5 * q)  # 1 in quadrants 1, 3
+    sign_s = 1.0 - 2.0 * math.floor(0.5 * q)  # - in quadrants 2, 3
+    q1 = q + 1.0
+    sign_c = 1.0 - 2.0 * math.floor(0.5 * (q1 - 4.0 * math.floor(0.25 * q1)))  # - in quadrants 1, 2
+    s = sign_s * (odd * cos_r + (1.0 - odd) * sin_r)
+    c = sign_c * (odd * sin_r + (1.0 - odd) * cos_r)
+    return s, c
+
+
+_sincos_c = _njit(_sincos_poly)
+
+
 @_njit
-def _f_c(x0, x1, x2, x3, P0, A, B, prm):
-    """dx/dt of one trial as a 4-tuple, given its plate sums (scalars stay in registers)."""
+def _f_c(x0, x1, x2, x3, P0, A, B, prm, poly_trig=False):
+    """dx/dt of one trial as a 4-tuple, given its plate sums (scalars stay in registers).
+
+    ``poly_trig``: the batch path's polynomial sin/cos instead of libm's (same to ~1 ulp).
+    """
     Q1, Q2 = _viscous_c(x1, x3, prm[2], prm[3])
     if prm[7] != 0.0 or prm[8] != 0.0:  # tanh is a third of the cost: skip it when unused
         c1, c2 = _coulomb_c(x1, x3, prm[7], prm[8])
         Q1 += c1
         Q2 += c2
-    a1, a2 = _kernel_c(x0, x1, x2, x3, P0, A, B, Q1, Q2, prm[0], prm[1], prm[4], prm[5], prm[6], prm[9])
+    d = x0 - x2
+    if poly_trig and abs(x0) < _SINCOS_POLY_MAX and abs(d) < _SINCOS_POLY_MAX:
+        s1, c1 = _sincos_c(x0)
+        sd, cd = _sincos_c(d)
+    else:
+        s1, c1 = math.sin(x0), math.cos(x0)
+        sd, cd = math.sin(d), math.cos(d)
+    a1, a2 = _kernel_c(c1, s1, cd, sd, x1, x3, P0, A, B, Q1, Q2, prm[0], prm[1], prm[4], prm[5], prm[6], prm[9])
     return x1, a1, x3, a2
 
 
 @_njit
-def _step_c(x0, x1, x2, x3, t, h, dep, ramp, prm, method):
+def _step_c(x0, x1, x2, x3, t, h, dep, ramp, prm, method, poly_trig=False):
     """One integrator step of length h from (t, x): returns (x_new 4-tuple, f(t, x) 4-tuple).
 
     Masses of instant departures are decided at the step midpoint (a step
@@ -425,19 +486,19 @@ def _step_c(x0, x1, x2, x3, t, h, dep, ramp, prm, method):
     else:
         P0m, Am, Bm = P0, A, B
         P0e, Ae, Be = P0, A, B
-    k10, k11, k12, k13 = _f_c(x0, x1, x2, x3, P0, A, B, prm)
+    k10, k11, k12, k13 = _f_c(x0, x1, x2, x3, P0, A, B, prm, poly_trig)
     if method == 0:
         hh = 0.5 * h
-        k20, k21, k22, k23 = _f_c(x0 + hh * k10, x1 + hh * k11, x2 + hh * k12, x3 + hh * k13, P0m, Am, Bm, prm)
-        k30, k31, k32, k33 = _f_c(x0 + hh * k20, x1 + hh * k21, x2 + hh * k22, x3 + hh * k23, P0m, Am, Bm, prm)
-        k40, k41, k42, k43 = _f_c(x0 + h * k30, x1 + h * k31, x2 + h * k32, x3 + h * k33, P0e, Ae, Be, prm)
+        k20, k21, k22, k23 = _f_c(x0 + hh * k10, x1 + hh * k11, x2 + hh * k12, x3 + hh * k13, P0m, Am, Bm, prm, poly_trig)
+        k30, k31, k32, k33 = _f_c(x0 + hh * k20, x1 + hh * k21, x2 + hh * k22, x3 + hh * k23, P0m, Am, Bm, prm, poly_trig)
+        k40, k41, k42, k43 = _f_c(x0 + h * k30, x1 + h * k31, x2 + h * k32, x3 + h * k33, P0e, Ae, Be, prm, poly_trig)
         h6 = h / 6.0
         n0 = x0 + h6 * (k10 + 2.0 * k20 + 2.0 * k30 + k40)
         n1 = x1 + h6 * (k11 + 2.0 * k21 + 2.0 * k31 + k41)
         n2 = x2 + h6 * (k12 + 2.0 * k22 + 2.0 * k32 + k42)
         n3 = x3 + h6 * (k13 + 2.0 * k23 + 2.0 * k33 + k43)
     else:
-        k20, k21, k22, k23 = _f_c(x0 + h * k10, x1 + h * k11, x2 + h * k12, x3 + h * k13, P0e, Ae, Be, prm)
+        k20, k21, k22, k23 = _f_c(x0 + h * k10, x1 + h * k11, x2 + h * k12, x3 + h * k13, P0e, Ae, Be, prm, poly_trig)
         hh = 0.5 * h
         n0 = x0 + hh * (k10 + k20)
         n1 = x1 + hh * (k11 + k21)
@@ -447,7 +508,7 @@ def _step_c(x0, x1, x2, x3, t, h, dep, ramp, prm, method):
 
 
 @_njit
-def _trial_c(t_out, dep, ramp, x0, prm, method, dt, out):
+def _trial_c(t_out, dep, ramp, x0, prm, method, dt, out, poly_trig):
     """Integrate one trial on the grid k*dt, splitting steps at mass-change times.
 
     Fills out (M,4); returns False if the state became non-finite (the rest
@@ -478,7 +539,7 @@ def _trial_c(t_out, dep, ramp, x0, prm, method, dt, out):
             h = stop - t
             if not h > 0.0:
                 break
-            (n0, n1, n2, n3), (f00, f01, f02, f03) = _step_c(y0, y1, y2, y3, t, h, dep, ramp, prm, method)
+            (n0, n1, n2, n3), (f00, f01, f02, f03) = _step_c(y0, y1, y2, y3, t, h, dep, ramp, prm, method, poly_trig)
             have_f1 = False
             f10 = f11 = f12 = f13 = 0.0
             while j < m and t_out[j] <= stop + 1e-12:
@@ -487,7 +548,7 @@ def _trial_c(t_out, dep, ramp, x0, prm, method, dt, out):
                 else:
                     if not have_f1:
                         P0, A, B = _plate_sums_c(stop, t + 0.5 * h, dep, ramp, prm[10])
-                        f10, f11, f12, f13 = _f_c(n0, n1, n2, n3, P0, A, B, prm)
+                        f10, f11, f12, f13 = _f_c(n0, n1, n2, n3, P0, A, B, prm, poly_trig)
                         have_f1 = True
                     s = min(max((t_out[j] - t) / h, 0.0), 1.0)
                     h00 = 2 * s**3 - 3 * s**2 + 1
@@ -514,15 +575,264 @@ def _trial_c(t_out, dep, ramp, x0, prm, method, dt, out):
 
 
 @_njit_parallel
-def _batch_c(t_out, deps, ramps, x0, prms, method, dt, out, ok):
+def _batch_c(t_out, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
     for n in _prange(deps.shape[0]):
-        ok[n] = _trial_c(t_out, deps[n], ramps[n], x0[n], prms[n], method, dt, out[n])
+        ok[n] = _trial_c(t_out, deps[n], ramps[n], x0[n], prms[n], method, dt, out[n], poly_trig)
 
 
 @_njit
-def _batch_serial_c(t_out, deps, ramps, x0, prms, method, dt, out, ok):
+def _batch_serial_c(t_out, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
     for n in range(deps.shape[0]):
-        ok[n] = _trial_c(t_out, deps[n], ramps[n], x0[n], prms[n], method, dt, out[n])
+        ok[n] = _trial_c(t_out, deps[n], ramps[n], x0[n], prms[n], method, dt, out[n], poly_trig)
+
+
+# Batch path, structure of arrays: a block of trials advances in lockstep on
+# the shared step grid, each taking exactly the sub-steps (split at its own
+# departures) that _trial_c would take, so results match it to round-off. The
+# RK stages are loops over the block's trials with no calls in them (polynomial
+# sin/cos), which LLVM vectorises; libm's sin/cos cannot be.
+_BLOCK = 64
+# numba's default error model checks every division for zero (to raise
+# ZeroDivisionError), and that branch stops vectorisation; the numpy model
+# gives inf/nan instead, which the divergence check then reports.
+_njit_vec = _numba.njit(cache=True, fastmath=False, error_model="numpy") if HAVE_NUMBA else _njit
+
+
+def _renamed(fn, name):
+    """The same code object under another name. numba's cache files are keyed by
+    function name (not by compile options), so compiling _accel_kernel itself with
+    a second error model would load whichever variant was cached first."""
+    twin = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    twin.__qualname__ = name
+    return twin
+
+
+_kernel_vec_c = _njit_vec(_renamed(_accel_kernel, "_accel_kernel_vec"))
+_sincos_vec_c = _njit_vec(_renamed(_sincos_poly, "_sincos_poly_vec"))
+_viscous_vec_c = _njit_vec(_renamed(viscous_torques, "viscous_torques_vec"))
+_coulomb_vec_c = _njit_vec(_renamed(coulomb_torques, "coulomb_torques_vec"))
+
+
+@(_numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always") if HAVE_NUMBA else _njit)
+def _accel_one(x0, x1, x2, x3, P0, A, B, L1, L2, b1, b2, m_st, J_st, g, tau_c1, tau_c2, arm_mass, poly, coulomb):
+    """(theta1'', theta2'') of one trial on scalars only (arrays here would bring
+    reference counting into the loop and stop vectorisation)."""
+    d = x0 - x2
+    if poly:
+        s1, c1 = _sincos_vec_c(x0)
+        sd, cd = _sincos_vec_c(d)
+    else:
+        s1, c1 = math.sin(x0), math.cos(x0)
+        sd, cd = math.sin(d), math.cos(d)
+    Q1, Q2 = _viscous_vec_c(x1, x3, b1, b2)
+    if coulomb:
+        q1, q2 = _coulomb_vec_c(x1, x3, tau_c1, tau_c2)
+        Q1 += q1
+        Q2 += q2
+    return _kernel_vec_c(c1, s1, cd, sd, x1, x3, P0, A, B, Q1, Q2, L1, L2, m_st, J_st, g, arm_mass)
+
+
+@_njit_vec
+def _stage_poly(Y, Kp, frac, h, S, P, Kout):
+    """Kout = f(Y + frac * h * Kp) for every trial of a block: polynomial trig, no
+    Coulomb term, the common case, in a loop with no calls that LLVM vectorises.
+
+    Arrays (4, W); S (3, W) plate sums (P0, A, B), P (11, W) parameters.
+    """
+    for i in range(Y.shape[1]):
+        c = frac * h[i]
+        x1 = Y[1, i] + c * Kp[1, i]
+        x3 = Y[3, i] + c * Kp[3, i]
+        a1, a2 = _accel_one(Y[0, i] + c * Kp[0, i], x1, Y[2, i] + c * Kp[2, i], x3, S[0, i], S[1, i], S[2, i],
+                            P[0, i], P[1, i], P[2, i], P[3, i], P[4, i], P[5, i], P[6, i], P[7, i], P[8, i], P[9, i], True, False)
+        Kout[0, i] = x1
+        Kout[1, i] = a1
+        Kout[2, i] = x3
+        Kout[3, i] = a2
+
+
+@_njit_vec
+def _stage_general(Y, Kp, frac, h, S, P, Kout, poly, coulomb):
+    """As :func:`_stage_poly`, with libm trig (``poly`` False) and/or the Coulomb term.
+
+    A separate function: inside one loop these flags would be if-converted
+    and every lane would pay for libm and tanh as well.
+    """
+    for i in range(Y.shape[1]):
+        c = frac * h[i]
+        x1 = Y[1, i] + c * Kp[1, i]
+        x3 = Y[3, i] + c * Kp[3, i]
+        a1, a2 = _accel_one(Y[0, i] + c * Kp[0, i], x1, Y[2, i] + c * Kp[2, i], x3, S[0, i], S[1, i], S[2, i],
+                            P[0, i], P[1, i], P[2, i], P[3, i], P[4, i], P[5, i], P[6, i], P[7, i], P[8, i], P[9, i], poly, coulomb)
+        Kout[0, i] = x1
+        Kout[1, i] = a1
+        Kout[2, i] = x3
+        Kout[3, i] = a2
+
+
+@_njit
+def _stage_soa(Y, Kp, frac, h, S, P, Kout, poly, coulomb):
+    if poly and not coulomb:
+        _stage_poly(Y, Kp, frac, h, S, P, Kout)
+    else:
+        _stage_general(Y, Kp, frac, h, S, P, Kout, poly, coulomb)
+
+
+@_njit
+def _plate_sums_row_c(t_stage, t_mid, deps, row, ramp, m_plate):
+    """:func:`_plate_sums_c` for trial ``row`` of deps (N, 5), without making a row view
+    (a view costs an allocation and reference counting on every call)."""
+    P0 = 0.0
+    A = 0.0
+    B = 0.0
+    for i in range(N_PLATES):
+        m = m_plate * _mass_fraction_c(t_stage, t_mid, deps[row, i], ramp)
+        P0 += m
+        A += m * _COS_K[i]
+        B += m * _SIN_K[i]
+    return P0, A, B
+
+
+@_njit
+def _block_c(t_out, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
+    """Integrate the trials of one block (leading axis W) in lockstep; fills out (W, M, 4) and ok (W,)."""
+    W = deps.shape[0]
+    m = t_out.size
+    nb = 2 * N_PLATES
+    P = np.ascontiguousarray(prms.T)
+    coulomb = False
+    for i in range(W):
+        if prms[i, 7] != 0.0 or prms[i, 8] != 0.0:
+            coulomb = True
+    bps = np.empty((W, nb))
+    ptr = np.zeros(W, dtype=np.int64)
+    jj = np.zeros(W, dtype=np.int64)
+    alive = np.ones(W, dtype=np.bool_)
+    Y = np.empty((4, W))
+    for i in range(W):
+        for q in range(N_PLATES):
+            bps[i, q] = deps[i, q]
+            bps[i, N_PLATES + q] = deps[i, q] + ramps[i] if ramps[i] > 0.0 else np.inf
+        bps[i].sort()
+        while ptr[i] < nb and bps[i, ptr[i]] <= 0.0:
+            ptr[i] += 1
+        for c in range(4):
+            Y[c, i] = x0[i, c]
+        while jj[i] < m and t_out[jj[i]] <= 0.0:
+            for c in range(4):
+                out[i, jj[i], c] = Y[c, i]
+            jj[i] += 1
+    t = np.zeros(W)
+    h = np.zeros(W)
+    S1 = np.empty((3, W))
+    Sm = np.empty((3, W))
+    Se = np.empty((3, W))
+    Z = np.zeros((4, W))
+    K1 = np.empty((4, W))
+    K2 = np.empty((4, W))
+    K3 = np.empty((4, W))
+    K4 = np.empty((4, W))
+    Yn = np.empty((4, W))
+    n_steps = int(math.ceil(t_out[m - 1] / dt - 1e-9))
+    for k in range(n_steps):
+        t_next = (k + 1) * dt
+        # Polynomial trig for the whole block unless an angle has left its range.
+        poly = poly_trig
+        for i in range(W):
+            if not (abs(Y[0, i]) < _SINCOS_POLY_MAX and abs(Y[0, i] - Y[2, i]) < _SINCOS_POLY_MAX):
+                if alive[i]:
+                    poly = False
+        while True:
+            active = False
+            for i in range(W):
+                h[i] = 0.0
+                if alive[i]:
+                    bp = bps[i, ptr[i]] if ptr[i] < nb else np.inf
+                    hi = min(bp, t_next) - t[i]
+                    if hi > 0.0:
+                        h[i] = hi
+                        active = True
+            if not active:
+                break
+            for i in range(W):
+                t_mid = t[i] + 0.5 * h[i]
+                S1[0, i], S1[1, i], S1[2, i] = _plate_sums_row_c(t[i], t_mid, deps, i, ramps[i], P[10, i])
+                if ramps[i] > 0.0:
+                    Sm[0, i], Sm[1, i], Sm[2, i] = _plate_sums_row_c(t_mid, t_mid, deps, i, ramps[i], P[10, i])
+                    Se[0, i], Se[1, i], Se[2, i] = _plate_sums_row_c(t[i] + h[i], t_mid, deps, i, ramps[i], P[10, i])
+                else:
+                    for c in range(3):
+                        Sm[c, i] = S1[c, i]
+                        Se[c, i] = S1[c, i]
+            _stage_soa(Y, Z, 0.0, h, S1, P, K1, poly, coulomb)
+            if method == 0:
+                _stage_soa(Y, K1, 0.5, h, Sm, P, K2, poly, coulomb)
+                _stage_soa(Y, K2, 0.5, h, Sm, P, K3, poly, coulomb)
+                _stage_soa(Y, K3, 1.0, h, Se, P, K4, poly, coulomb)
+                for c in range(4):
+                    for i in range(W):
+                        Yn[c, i] = Y[c, i] + h[i] / 6.0 * (K1[c, i] + 2.0 * K2[c, i] + 2.0 * K3[c, i] + K4[c, i])
+            else:
+                _stage_soa(Y, K1, 1.0, h, Se, P, K2, poly, coulomb)
+                for c in range(4):
+                    for i in range(W):
+                        Yn[c, i] = Y[c, i] + 0.5 * h[i] * (K1[c, i] + K2[c, i])
+            for i in range(W):
+                if not h[i] > 0.0:
+                    continue
+                stop = t[i] + h[i]
+                hi = h[i]
+                j = jj[i]
+                have_f1 = False
+                f10 = f11 = f12 = f13 = 0.0
+                while j < m and t_out[j] <= stop + 1e-12:
+                    if abs(stop - t_out[j]) <= 1e-12:
+                        for c in range(4):
+                            out[i, j, c] = Yn[c, i]
+                    else:
+                        if not have_f1:
+                            P0, A, B = _plate_sums_row_c(stop, t[i] + 0.5 * hi, deps, i, ramps[i], P[10, i])
+                            f10, f12 = Yn[1, i], Yn[3, i]
+                            f11, f13 = _accel_one(Yn[0, i], Yn[1, i], Yn[2, i], Yn[3, i], P0, A, B, P[0, i], P[1, i], P[2, i], P[3, i],
+                                                  P[4, i], P[5, i], P[6, i], P[7, i], P[8, i], P[9, i], poly, coulomb)
+                            have_f1 = True
+                        s = min(max((t_out[j] - t[i]) / hi, 0.0), 1.0)
+                        h00 = 2 * s**3 - 3 * s**2 + 1
+                        h10 = (s**3 - 2 * s**2 + s) * hi
+                        h01 = -2 * s**3 + 3 * s**2
+                        h11 = (s**3 - s**2) * hi
+                        out[i, j, 0] = h00 * Y[0, i] + h10 * K1[0, i] + h01 * Yn[0, i] + h11 * f10
+                        out[i, j, 1] = h00 * Y[1, i] + h10 * K1[1, i] + h01 * Yn[1, i] + h11 * f11
+                        out[i, j, 2] = h00 * Y[2, i] + h10 * K1[2, i] + h01 * Yn[2, i] + h11 * f12
+                        out[i, j, 3] = h00 * Y[3, i] + h10 * K1[3, i] + h01 * Yn[3, i] + h11 * f13
+                    j += 1
+                jj[i] = j
+                for c in range(4):
+                    Y[c, i] = Yn[c, i]
+                t[i] = stop
+                while ptr[i] < nb and bps[i, ptr[i]] <= t[i]:
+                    ptr[i] += 1
+        done = True
+        for i in range(W):
+            if alive[i]:
+                if not (math.isfinite(Y[0, i]) and math.isfinite(Y[1, i]) and math.isfinite(Y[2, i]) and math.isfinite(Y[3, i])):
+                    out[i, jj[i]:, :] = np.nan
+                    ok[i] = False
+                    alive[i] = False
+                elif jj[i] < m:
+                    done = False
+        if done:
+            break
+
+
+@_njit_parallel
+def _batch_soa_c(t_out, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
+    n = deps.shape[0]
+    n_blocks = (n + _BLOCK - 1) // _BLOCK
+    for b in _prange(n_blocks):
+        lo = b * _BLOCK
+        hi = min(lo + _BLOCK, n)
+        _block_c(t_out, deps[lo:hi], ramps[lo:hi], x0[lo:hi], prms[lo:hi], method, dt, out[lo:hi], ok[lo:hi], poly_trig)
 
 
 # numba's default (workqueue) thread pool must not be entered from two threads at
@@ -656,7 +966,9 @@ def simulate(
     return out
 
 
-def _simulate_compiled(t_out, schedule, p, x, method_code, dt, on_diverge):
+def _simulate_compiled(t_out, schedule, p, x, method_code, dt, on_diverge, lockstep=True):
+    """``lockstep``: blocks of trials in lockstep with polynomial trig (vectorised, the
+    default for N >= 4); False: one trial per iteration with libm (the benchmark's baseline)."""
     n = schedule.n
     out = np.empty((n, t_out.size, 4))
     ok = np.ones(n, dtype=np.bool_)
@@ -664,10 +976,13 @@ def _simulate_compiled(t_out, schedule, p, x, method_code, dt, on_diverge):
     ramps = np.ascontiguousarray(np.broadcast_to(schedule.ramp, (n,)), dtype=float)
     args = (t_out, deps, ramps, np.ascontiguousarray(x), np.ascontiguousarray(param_vector(p)), method_code, dt, out, ok)
     if n < _PARALLEL_MIN_TRIALS:
-        _batch_serial_c(*args)
+        _batch_serial_c(*args, False)
     else:
         with _PARALLEL_LOCK:
-            _batch_c(*args)
+            if lockstep:
+                _batch_soa_c(*args, True)
+            else:
+                _batch_c(*args, False)
     if not ok.all() and on_diverge == "raise":
         raise Diverged(
             f"state became non-finite (trial(s) {np.flatnonzero(~ok)[:5].tolist()}); "
