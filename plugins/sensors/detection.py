@@ -183,7 +183,11 @@ class SpotDetector:
             raise ValueError("prime: need at least 3 frames")
         mean = np.median(stack, axis=0).astype(np.float32)
         var = (1.4826 * np.median(np.abs(stack - mean), axis=0)) ** 2
-        floor = max(cfg.min_spread_dn**2, 0.5 * float(np.median(var)))
+        # The MAD of a dozen frames scatters widely and its median across pixels runs
+        # low, so half of it let quiet-looking pixels start at ~0.55 of the true spread
+        # and fire on 4-5 sigma noise (a false hit at frame 5 of a plain noise video).
+        # Floor at the typical pixel's spread instead; the running update refines it.
+        floor = max(cfg.min_spread_dn**2, float(np.median(var)))
         z = np.zeros_like(mean)
         self._bg = _Background(mean=mean, var=np.maximum(var, floor).astype(np.float32), excess=z, n=cfg.warmup_frames)
         self._refresh_excess(slice(None))

@@ -90,3 +90,30 @@ def test_detect_output_path_checked_before_reading_the_video(tmp_path, capsys):
         assert main(["detect", str(video), "-o", str(out)]) == 2
         err = capsys.readouterr().err
         assert f"-o {out}" in err and needle in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_plain_noise_in_the_opening_frames_is_never_a_hit(tmp_path, seed):
+    """Gaussian noise (sd 3 DN) with three pulses: exactly those three are found.
+
+    With seed 1 the background primed from the first 15 frames used to
+    underestimate one pixel's spread and report a 4.4-sigma noise excursion at
+    frame 5 as a hit."""
+    rng = np.random.default_rng(seed)
+    path = tmp_path / "noise.avi"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), FPS, (320, 240), False)
+    pulses = {20: (100.3, 80.7), 21: (100.3, 80.7), 50: (200.5, 150.2), 80: (60.0, 200.0), 81: (60.0, 200.0)}
+    yy, xx = np.mgrid[0:240, 0:320]
+    for i in range(110):
+        img = 20 + rng.normal(0, 3, (240, 320))
+        if i in pulses:
+            x, y = pulses[i]
+            img += 200 * np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * 1.5**2))
+        w.write(np.clip(img, 0, 255).astype(np.uint8))
+    w.release()
+    out = tmp_path / "hits.csv"
+    assert main(["detect", str(path), "-o", str(out)]) == 0
+    rows = read_rows(out)
+    assert [int(r["frame"]) for r in rows] == [20, 50, 80]
+    for r, (x, y) in zip(rows, [pulses[20], pulses[50], pulses[80]]):
+        assert abs(float(r["x"]) - x) < 0.25 and abs(float(r["y"]) - y) < 0.25
