@@ -307,17 +307,17 @@ def departure_times(shots: Iterable[tuple[float, int]], delay: float, first_at_z
 
 
 def _heun(f, x, t, h):
-    k1 = f(x, t, t)
-    k2 = f(x + h[:, None] * k1, t + h, t)
+    k1 = f(x, t)
+    k2 = f(x + h[:, None] * k1, t + h)
     return x + 0.5 * h[:, None] * (k1 + k2), k1
 
 
 def _rk4(f, x, t, h):
     hh = h[:, None]
-    k1 = f(x, t, t)
-    k2 = f(x + 0.5 * hh * k1, t + 0.5 * h, t)
-    k3 = f(x + 0.5 * hh * k2, t + 0.5 * h, t)
-    k4 = f(x + hh * k3, t + h, t)
+    k1 = f(x, t)
+    k2 = f(x + 0.5 * hh * k1, t + 0.5 * h)
+    k3 = f(x + 0.5 * hh * k2, t + 0.5 * h)
+    k4 = f(x + hh * k3, t + h)
     return x + hh / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), k1
 
 
@@ -902,12 +902,10 @@ def simulate(
     if backend == "compiled" or (backend == "auto" and HAVE_NUMBA):
         return _simulate_compiled(t_out, schedule, p, x, METHOD_CODES[method], dt, on_diverge)
 
-    def f(xs, t_stage, t_start):
-        # t_start is the sub-step start; with h known per call we pass the
-        # midpoint through the closure variable below.
-        return derivative(xs, schedule.masses(p.m_plate, t_stage, t_mid_holder[0]), p)
+    def rhs(t_mid):
+        """dx/dt within one sub-step: instant drops are decided at its midpoint."""
+        return lambda xs, t_stage: derivative(xs, schedule.masses(p.m_plate, t_stage, t_mid), p)
 
-    t_mid_holder = [np.zeros(n)]
     bps = schedule.breakpoints()
     ptr = (bps <= 0.0).sum(axis=1)  # breakpoints at or before t = 0 have happened
     bps = np.concatenate([bps, np.full((n, 1), np.inf)], axis=1)
@@ -927,7 +925,7 @@ def simulate(
             h = stop - t
             if not np.any(h > 0):
                 break
-            t_mid_holder[0] = t + 0.5 * h
+            f = rhs(t + 0.5 * h)
             x_new, f0 = step(f, x, t, h)
             f1 = None
             for j in range(j0, j1):
@@ -940,7 +938,7 @@ def simulate(
                     out[inside, j] = x_new[inside]
                     continue
                 if f1 is None:
-                    f1 = f(x_new, stop, t)
+                    f1 = f(x_new, stop)
                 frac = np.clip((s_time - t) / np.where(h > 0, h, 1.0), 0.0, 1.0)
                 val = np.where(on_end[:, None], x_new, _hermite(x, f0, x_new, f1, h, frac))
                 out[inside, j] = val[inside]
