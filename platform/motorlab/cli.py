@@ -35,7 +35,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"platform (motorlab) {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    broken: list[str] = []
+    broken: dict[str, str] = {}  # command name -> why its module failed to load
     eps = sorted(entry_points(group="motorlab.commands"), key=lambda e: e.name)
     if only is not None and any(ep.name == only for ep in eps):
         eps = [ep for ep in eps if ep.name == only]
@@ -43,7 +43,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         try:
             ep.load()(sub)
         except Exception as exc:  # one broken plugin must not take the whole CLI down
-            broken.append(f"{ep.name} ({ep.value}): {type(exc).__name__}: {exc}")
+            broken[ep.name] = f"{ep.name} ({ep.value}): {type(exc).__name__}: {exc}"
     parser.set_defaults(_broken_commands=broken)
     return parser
 
@@ -61,13 +61,13 @@ def main(argv: list[str] | None = None) -> int:
     first = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(only=first)
     broken = parser.get_default("_broken_commands")
-    if first is not None and any(b.startswith(first + " (") for b in broken):
-        print(f"error: the '{first}' command failed to load: {broken[0]}", file=sys.stderr)
+    if first in broken:
+        print(f"error: the '{first}' command failed to load: {broken[first]}", file=sys.stderr)
         return 1
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
-        for b in args._broken_commands:
+        for b in args._broken_commands.values():
             print(f"warning: command plugin failed to load: {b}", file=sys.stderr)
         return 2
     try:

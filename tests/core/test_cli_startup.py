@@ -23,7 +23,7 @@ def test_registering_every_command_imports_no_heavy_library():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     out = json.loads(r.stdout.strip().splitlines()[-1])
-    assert out["broken"] == []
+    assert out["broken"] == {}
     loaded = set(out["loaded"])
     assert "motorlab_analysis.commands.report" in loaded and "deathstar.commands.simulate" in loaded
     assert sorted(m for m in HEAVY if m in loaded) == []
