@@ -11,22 +11,19 @@ import pytest
 
 from motorlab.cli import main
 
-EXAMPLES = Path("/work/shared/spec/examples/simulate")
-
 
 def _platform():
     exe = shutil.which("platform", path=str(Path(sys.executable).parent))
     return [exe] if exe else [sys.executable, "-m", "motorlab.cli"]
 
 
-@pytest.mark.skipif(not (EXAMPLES / "events.csv").exists(), reason="public example not available")
-def test_simulate_cli_matches_public_reference(tmp_path):
+def test_simulate_cli_matches_public_reference(tmp_path, simulate_reference):
     out = tmp_path / "out.csv"
-    r = subprocess.run(_platform() + ["simulate", str(EXAMPLES / "events.csv"), "-o", str(out)], capture_output=True, text=True, timeout=120,
+    r = subprocess.run(_platform() + ["simulate", str(simulate_reference / "events.csv"), "-o", str(out)], capture_output=True, text=True, timeout=120,
                        env={**os.environ, "SDL_AUDIODRIVER": "dummy"})
     assert r.returncode == 0, r.stderr
     got = np.genfromtxt(out, delimiter=",", names=True)
-    ref = np.genfromtxt(EXAMPLES / "reference.csv", delimiter=",", names=True)
+    ref = np.genfromtxt(simulate_reference / "reference.csv", delimiter=",", names=True)
     assert got.dtype.names == ("t", "theta1", "theta2")
     assert np.array_equal(got["t"], ref["t"])  # 100 Hz from 0 to 5 s
     err = np.sqrt(np.mean((got["theta1"] - ref["theta1"]) ** 2 + (got["theta2"] - ref["theta2"]) ** 2) / 2)

@@ -1,6 +1,5 @@
 """Event timing, batch/single agreement and accuracy against a DOP853 reference."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +9,6 @@ from deathstar.live import LiveStar
 from deathstar.reference import rms, solve_reference
 from deathstar.sweeps import FIG11_KNIFE_EDGE_SHOTS
 
-EXAMPLES = Path("/work/shared/spec/examples/simulate")
 REFERENCE_SHOTS = [(-0.1, 4), (0.38, 1), (0.8, 5), (1.27, 2), (1.71, 3)]
 INF = np.inf
 
@@ -19,10 +17,8 @@ def _sim(dep, t, **kw):
     return dynamics.simulate(t, dynamics.PlateSchedule(np.atleast_2d(dep), np.zeros(1)), kw.pop("params", dynamics.StarParams()), **kw)[0]
 
 
-def test_public_reference_default_method_within_1e_4():
-    if not (EXAMPLES / "reference.csv").exists():
-        pytest.skip("public example not available")
-    ref = np.loadtxt(EXAMPLES / "reference.csv", delimiter=",", skiprows=1)
+def test_public_reference_default_method_within_1e_4(simulate_reference):
+    ref = np.loadtxt(simulate_reference / "reference.csv", delimiter=",", skiprows=1)
     x = dynamics.simulate_events(REFERENCE_SHOTS, ref[:, 0])
     err = np.sqrt(np.mean((x[:, [0, 2]] - ref[:, 1:]) ** 2))
     assert err < 1e-4

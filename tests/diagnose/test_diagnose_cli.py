@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 
-EXAMPLE = Path("/work/shared/spec/examples/dataset-coulomb")
 PLATFORM = [str(Path(sys.executable).with_name("platform"))]
 
 
@@ -17,9 +16,9 @@ def _run(*args):
     return subprocess.run(PLATFORM + list(args), capture_output=True, text=True, env=env, timeout=240)
 
 
-def test_public_example_names_coulomb(tmp_path):
+def test_public_example_names_coulomb(tmp_path, dataset_coulomb):
     rep_path, fig = tmp_path / "r.json", tmp_path / "f.png"
-    p = _run("diagnose", str(EXAMPLE), "--json", str(rep_path), "--plot", str(fig))
+    p = _run("diagnose", str(dataset_coulomb), "--json", str(rep_path), "--plot", str(fig))
     assert p.returncode == 0, p.stderr
     rep = json.loads(rep_path.read_text())
     assert rep["cause"] == "coulomb_friction"

@@ -1,7 +1,6 @@
 """The dataset reader: accepts what real tracking data looks like, rejects malformed datasets clearly."""
 
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,13 +9,10 @@ from motorlab.errors import BadInput
 from motorlab_analysis.measured_data import read_dataset
 from deathstar.measured import MODEL
 
-EXAMPLE = Path("/work/shared/spec/examples/dataset-coulomb")
-
-
 @pytest.fixture
-def ds(tmp_path):
+def ds(tmp_path, dataset_coulomb):
     dst = tmp_path / "ds"
-    shutil.copytree(EXAMPLE, dst)
+    shutil.copytree(dataset_coulomb, dst)
     for f in dst.iterdir():
         f.chmod(0o644)
     return dst
@@ -80,11 +76,11 @@ def test_text_in_angle_column_names_line(ds):
     _expect(ds, ["trial01.csv", "line 6", "theta1"])
 
 
-def test_missing_column_and_bad_fps(ds):
+def test_missing_column_and_bad_fps(ds, dataset_coulomb):
     p = ds / "trial01.csv"
     p.write_text(p.read_text().replace("theta2", "th2", 1))
     _expect(ds, ["trial01.csv", "theta2"])
-    shutil.copy(EXAMPLE / "trial01.csv", p)
+    shutil.copy(dataset_coulomb / "trial01.csv", p)
     y = ds / "dataset.yaml"
     y.write_text(y.read_text().replace("fps: 60", "fps: -3"))
     _expect(ds, ["fps", "> 0"])
