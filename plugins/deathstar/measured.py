@@ -9,13 +9,19 @@ and gets the measured quantities back; every row is one trial under one
 parameter set, so a whole fit iteration (all trials x all finite-difference
 columns x all candidate models) is one vectorised call to
 :func:`deathstar.dynamics.simulate`.
+
+A row's parameters are :class:`MeasuredParams`: the physics
+(``StarParams``, the one set of equations) and the measurement
+(:class:`Observation`: a tilted camera's angle offsets, a clock offset),
+kept apart because an observation term changes what is seen, not how the
+target moves.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import fields
-from typing import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -23,6 +29,46 @@ from motorlab.errors import BadInput
 
 from . import dynamics
 from .dynamics import StarParams
+
+
+TIME_OFFSET_MAX_S = 0.05  # s, the largest clock offset an observation may have (terms.py bounds it the same)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """How the measurement departs from the model's angles (zero: seen as simulated)."""
+
+    angle_offset1: Any = 0.0  # rad, added to the measured theta1 (e.g. a tilted camera)
+    angle_offset2: Any = 0.0  # rad, added to the measured theta2
+    time_offset: Any = 0.0  # s, measured theta(t) = model theta(t - time_offset): > 0 means the measurement lags
+
+
+_OBSERVATION_FIELDS = tuple(f.name for f in fields(Observation))
+_STAR_FIELDS = tuple(f.name for f in fields(StarParams))
+
+
+@dataclass(frozen=True)
+class MeasuredParams:
+    """One row of a measured-trial simulation: target physics plus measurement."""
+
+    star: StarParams
+    observation: Observation = field(default_factory=Observation)
+
+    def __getattr__(self, name: str) -> Any:
+        # extensions read and set fields by name (base.b1, base.with_(b1=...)), whichever part holds them
+        if name in _STAR_FIELDS:
+            return getattr(self.star, name)
+        if name in _OBSERVATION_FIELDS:
+            return getattr(self.observation, name)
+        raise AttributeError(f"{name!r}: not a Death Star parameter; valid: {list(_STAR_FIELDS + _OBSERVATION_FIELDS)}")
+
+    def with_(self, **changes: Any) -> "MeasuredParams":
+        unknown = set(changes) - set(_STAR_FIELDS) - set(_OBSERVATION_FIELDS)
+        if unknown:
+            raise KeyError(f"unknown Death Star parameter(s) {sorted(unknown)}; valid: {list(_STAR_FIELDS + _OBSERVATION_FIELDS)}")
+        star = {k: v for k, v in changes.items() if k in _STAR_FIELDS}
+        obs = {k: v for k, v in changes.items() if k in _OBSERVATION_FIELDS}
+        return MeasuredParams(self.star.with_(**star) if star else self.star, replace(self.observation, **obs) if obs else self.observation)
 
 
 class DeathStarMeasuredModel:
@@ -33,24 +79,24 @@ class DeathStarMeasuredModel:
     periods = (2.0 * math.pi, 2.0 * math.pi)
     parameter_names = tuple(k for k in dynamics.TABLE1 if k != "shot_to_departure_s")
 
-    def base_params(self, nominal: Mapping[str, float], shot_to_departure_s: float, where: str = "dataset.yaml") -> StarParams:
-        """Nominal StarParams from a dataset's ``parameters`` block (Table 1 fills the rest)."""
+    def base_params(self, nominal: Mapping[str, float], shot_to_departure_s: float, where: str = "dataset.yaml") -> MeasuredParams:
+        """Nominal parameters from a dataset's ``parameters`` block (Table 1 fills the rest), seen as simulated."""
         unknown = sorted(set(nominal) - set(self.parameter_names))
         if unknown:
             raise BadInput(
                 f"{where}: unknown parameter(s) {unknown} under 'parameters'; valid: {list(self.parameter_names)}"
             )
-        return StarParams(**{k: float(v) for k, v in nominal.items()}, shot_to_departure_s=float(shot_to_departure_s))
+        return MeasuredParams(StarParams(**{k: float(v) for k, v in nominal.items()}, shot_to_departure_s=float(shot_to_departure_s)))
 
     @staticmethod
     def stack(params: Sequence[StarParams]) -> StarParams:
         """One StarParams whose fields are (N,) arrays, row i from params[i]."""
-        return StarParams(**{f.name: np.array([float(getattr(p, f.name)) for p in params]) for f in fields(StarParams)})
+        return StarParams(**{f: np.array([float(getattr(p, f)) for p in params]) for f in _STAR_FIELDS})
 
     def simulate(
         self,
         shots: Sequence[Sequence[tuple[float, int]]],
-        params: Sequence[StarParams],
+        params: Sequence[MeasuredParams | StarParams],
         t_out: np.ndarray,
         method: str = dynamics.DEFAULT_INTEGRATOR,
         dt: float | None = None,
@@ -59,15 +105,27 @@ class DeathStarMeasuredModel:
 
         Rows whose integration blows up (an unphysical parameter set during a
         search) come back as NaN instead of aborting the batch.
+
+        A time offset c is exact, not interpolated: the trial starts from rest,
+        an equilibrium, so model theta(t - c) is the same trial with every
+        departure c later. With any offset in the batch, every row's departures
+        move by a common pad plus its own c and the rows are sampled at
+        t_out + pad (so a negative c, motion before t = 0, is covered too).
         """
         if len(shots) != len(params):
             raise ValueError(f"{len(shots)} trials but {len(params)} parameter sets; rows pair them one to one")
-        stacked = self.stack(params)
+        rows = [p if isinstance(p, MeasuredParams) else MeasuredParams(p) for p in params]
+        stacked = self.stack([p.star for p in rows])
+        obs = np.array([[float(getattr(p.observation, f)) for f in _OBSERVATION_FIELDS] for p in rows]).reshape(len(rows), 3)
+        if np.any(np.abs(obs[:, 2]) > TIME_OFFSET_MAX_S):
+            raise ValueError(f"time_offset beyond +-{TIME_OFFSET_MAX_S} s")
+        pad = TIME_OFFSET_MAX_S if np.any(obs[:, 2] != 0.0) else 0.0
         dep = np.stack([dynamics.departure_times(s, d) for s, d in zip(shots, stacked.shot_to_departure_s)])
+        dep = dep + (pad + obs[:, 2])[:, None]
         sched = dynamics.PlateSchedule(dep, np.asarray(stacked.departure_time, dtype=float))
         with np.errstate(all="ignore"):
-            x = dynamics.simulate(t_out, sched, stacked, method=method, dt=dt, on_diverge="nan")
-        return x[..., [0, 2]]
+            x = dynamics.simulate(np.asarray(t_out, float) + pad, sched, stacked, method=method, dt=dt, on_diverge="nan")
+        return x[..., [0, 2]] + obs[:, None, :2]
 
 
 MODEL = DeathStarMeasuredModel()

@@ -3,7 +3,11 @@
 Contract: shared/spec/cli.md. EVENTS.csv has the ``t,plate`` format of
 shared/spec/measured-data.md (shots heard; plate 4 first, at
 t = -shot_to_departure_s); OUT.csv has ``t,theta1,theta2`` sampled at
-``--fps`` from 0 to ``--t-end``.
+``--fps`` from 0 to ``--t-end``. ``--extension EXT.json`` (written by
+`platform diagnose --extension-out`) simulates the corrected model instead:
+its named causes and force terms change the equations of motion, its
+observation terms (angle, time offsets) the angles written, as a camera
+would have measured them.
 """
 
 from __future__ import annotations
@@ -44,6 +48,8 @@ def register(sub) -> None:
     p.add_argument("--integrator", default=dynamics.DEFAULT_INTEGRATOR,
                    help=f"integration method: {', '.join(sorted(dynamics.INTEGRATORS))} (default {dynamics.DEFAULT_INTEGRATOR}; heun is the paper's Eq. 17)")
     p.add_argument("--dt", type=float, default=None, help="integration step in s (default: rk4 1/240, heun 1/60)")
+    p.add_argument("--extension", metavar="EXT.json", help="simulate the corrected model of this model-extension file "
+                   "(from `platform diagnose --extension-out`), applied on top of the --param values")
     p.set_defaults(func=run)
 
 
@@ -76,22 +82,36 @@ def run(args: argparse.Namespace) -> int:
         raise BadInput(f"--dt {dt:g} over --t-end {args.t_end:g} s is {args.t_end / dt:.3g} integration steps; "
                        f"at most {MAX_STEPS:g} (valid: dt >= t-end / {MAX_STEPS:g})")
     params = parse_params(args.param)
+    correction = None
+    if args.extension:
+        from ..extension_file import load
+
+        correction = load(args.extension)
     shots = read_events(Path(args.events))
     if shots and min(shots)[1] != FIRST_PLATE:
         print(f"warning: {args.events}: the first shot is plate {min(shots)[1]}, not the colored plate {FIRST_PLATE}; "
               "it still defines t = 0 (it leaves the star then)", file=sys.stderr)
     out = output_file(args.out)
     t_out = np.arange(n + 1) / args.fps
-    try:
-        x = dynamics.simulate_events(shots, t_out, params, method=args.integrator, dt=args.dt)
-    except dynamics.Diverged as exc:
-        raise BadInput(f"simulation diverged with --integrator {args.integrator} --dt {args.dt}: {exc}") from None
+    if correction is None:
+        try:
+            angles = dynamics.simulate_events(shots, t_out, params, method=args.integrator, dt=args.dt)[:, [0, 2]]
+        except dynamics.Diverged as exc:
+            raise BadInput(f"simulation diverged with --integrator {args.integrator} --dt {args.dt}: {exc}") from None
+    else:
+        from ..measured import MODEL
+
+        angles = MODEL.simulate([shots], [correction.apply(params)], t_out, method=args.integrator, dt=args.dt)[0]
+        if not np.all(np.isfinite(angles)):
+            raise BadInput(f"--extension {args.extension}: the corrected model ({correction.describe()}) diverged "
+                           f"with --integrator {args.integrator} --dt {dt:g}; try a smaller --dt")
     try:
         with out.open("w", newline="") as fh:
             fh.write("t,theta1,theta2\n")
-            for t, row in zip(t_out, x):
-                fh.write(f"{t:.10f},{row[0]:.10f},{row[2]:.10f}\n")
+            for t, row in zip(t_out, angles):
+                fh.write(f"{t:.10f},{row[0]:.10f},{row[1]:.10f}\n")
     except OSError as exc:
         raise BadInput(f"-o {out}: cannot write it ({exc.strerror or exc})") from None
-    print(f"wrote {out} ({len(t_out)} samples at {args.fps:g} Hz, {args.integrator}, dt = {dt:g} s)")
+    model = f"; model: baseline + {correction.describe()}" if correction else ""
+    print(f"wrote {out} ({len(t_out)} samples at {args.fps:g} Hz, {args.integrator}, dt = {dt:g} s{model})")
     return 0
