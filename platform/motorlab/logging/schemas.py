@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from . import foxglove
+
 _INT = {"type": "integer"}
 _NUM = {"type": "number"}
 _STR = {"type": "string"}
@@ -168,6 +170,14 @@ FOXGLOVE_LOG = {
 SCHEMAS: dict[str, dict[str, Any]] = {
     s["title"]: s for s in (SESSION, TRIAL_EVENT, TARGET_STATE, TARGET_SHAPES, HIT, SENSOR_EVENT, FRAME_TIMING, FOXGLOVE_LOG)
 }
+SCHEMAS.update(foxglove.schemas())  # the official text, unchanged (motorlab.logging.foxglove)
+
+# Sensor event kinds whose data *is* a Foxglove message: logged as it is on
+# /sensor/<name>/<kind> under the Foxglove schema, so Foxglove draws it.
+FOXGLOVE_SENSOR_KINDS: dict[str, str] = {
+    "camera_image": "foxglove.CompressedImage",
+    "camera_annotations": "foxglove.ImageAnnotations",
+}
 
 # fixed topic -> schema name; sensor topics are /sensor/<name>/<kind>
 TOPICS: dict[str, str] = {
@@ -191,7 +201,7 @@ def schema_name_for(topic: str) -> str:
     if topic in TOPICS:
         return TOPICS[topic]
     if topic.startswith(SENSOR_TOPIC_PREFIX) and topic.count("/") == 3:
-        return "motorlab.SensorEvent"
+        return FOXGLOVE_SENSOR_KINDS.get(topic.rsplit("/", 1)[1], "motorlab.SensorEvent")
     raise KeyError(f"unknown log topic {topic!r}; valid: {', '.join(TOPICS)} or /sensor/<name>/<kind>")
 
 

@@ -11,7 +11,7 @@ from typing import Any
 
 from ..api import Sensor, SensorContext, SensorEvent, defaults
 from ..errors import PluginError
-from ..logging.schemas import sensor_topic
+from ..logging.schemas import FOXGLOVE_SENSOR_KINDS, sensor_topic
 from ..logging.writer import SessionLog
 
 DEFAULT_STALL_S = 0.5  # + one poll interval stays well inside the 1 s abort budget
@@ -82,6 +82,11 @@ class SensorHub:
             except Exception as exc:
                 raise SensorFailure(e.name, f"sensor {e.name!r} failed in poll(): {type(exc).__name__}: {exc}") from exc
             for ev in events:
+                # log time = when the host logged it, so every channel is monotonic
+                log_ns = now if now is not None else int(ev.t_arrival_ns if ev.t_arrival_ns is not None else ev.t_ns)
+                if ev.kind in FOXGLOVE_SENSOR_KINDS:  # already a Foxglove message (audit images, overlays)
+                    self.log.write(sensor_topic(e.name, ev.kind), ev.data, log_ns)
+                    continue
                 self.log.write(
                     sensor_topic(e.name, ev.kind),
                     {
@@ -93,8 +98,7 @@ class SensorHub:
                         "t_arrival_ns": None if ev.t_arrival_ns is None else int(ev.t_arrival_ns),
                         "data": ev.data,
                     },
-                    # log time = when the host logged it, so every channel is monotonic
-                    now if now is not None else int(ev.t_arrival_ns if ev.t_arrival_ns is not None else ev.t_ns),
+                    log_ns,
                 )
                 out.append((e.name, ev))
         return out
