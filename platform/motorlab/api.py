@@ -185,8 +185,16 @@ class Target(ABC):
         """Test a point (projector px) against the target as it was at time ``t``."""
 
     @abstractmethod
-    def apply_hit(self, target_id: str, t: float) -> None:
-        """Register a hit on ``target_id`` that happened at trial time ``t``."""
+    def apply_hit(self, target_id: str, t: float) -> Mapping[str, Any] | None:
+        """Register a hit on ``target_id`` that happened at trial time ``t``.
+
+        The host calls it with the target stepped to the first frame it can
+        still change (the latest time given to ``step``): whatever the hit
+        sets off can start no earlier than that. A target may return fields
+        logged with the hit on ``/hits`` (the Death Star: ``departure_s``,
+        when the plate leaves, and ``late_by_s``, how much later than its
+        rule wanted because that time had already been shown).
+        """
 
     @abstractmethod
     def finished(self) -> bool:

@@ -13,9 +13,11 @@ makes that plate leave the star at ``t_hit + shot_to_departure_s``: in a
 laser simulator the camera sees the hit ~0.1 s late, which is about the
 physical shot-to-departure delay, so the departure is usually still in the
 future when the hit arrives. When it is not (a slow camera, a long queue),
-the plate leaves at ``max(t_hit + delay, now)``, with ``now`` the latest
-time shown, and the adjustment is logged at INFO on logger
-``deathstar.target`` (``late_departures`` keeps them).
+the plate leaves at ``max(t_hit + delay, now)``, with ``now`` the first
+display frame not yet shown when the hit arrived (the host steps the target
+there before applying the hit); ``apply_hit`` returns ``departure_s`` and
+``late_by_s`` (0 when ``t_hit + delay`` wins), logged with the hit on
+``/hits`` (``late_departures`` keeps the late ones).
 With ``activator: false`` the paper's own simulator is reproduced: the
 colored plate 4 is the activator, the host starts the trial on it, and it
 leaves the star at t = 0 (the measured-data convention).
@@ -167,29 +169,39 @@ class DeathStarTarget(Target):
             self.moving = True
         self.live.advance(t)
 
-    def apply_hit(self, target_id: str, t: float) -> None:
+    def apply_hit(self, target_id: str, t: float) -> dict[str, Any] | None:
+        """The plate leaves at max(t + shot_to_departure_s, now); returns when, and how late.
+
+        ``now`` is the latest time stepped: the host steps the target to the
+        first display frame not yet shown when the hit arrived (or the
+        earliest it can still change) before applying it.
+        """
         if target_id == ACTIVATOR_ID:
-            return  # the host starts the motion phase; nothing moves before it
+            return None  # the host starts the motion phase; nothing moves before it
         if target_id not in PLATE_IDS:
             raise ValueError(f"deathstar: unknown element {target_id!r}; valid: {[ACTIVATOR_ID, *PLATE_IDS]}")
         plate = PLATE_IDS.index(target_id) + 1
         if plate in self.hit_times:
-            return
+            return None
         if self.p["require_plate4_first"] and plate != COLORED_PLATE and COLORED_PLATE not in self.hit_times:
             log.warning("deathstar: hit on %s at t=%.4f ignored: plate 4 must be engaged first", target_id, t)
-            return
+            return None
         t = float(t)
         self.hit_times[plate] = t
         wanted = max(t, 0.0) + float(self.p["shot_to_departure_s"])
         applied = self.live.schedule_departure(plate, wanted)
-        if applied > wanted + 1e-12:
+        late_by = max(applied - wanted, 0.0)
+        if late_by > 1e-12:
             self.late_departures.append({"plate": plate, "t_hit": t, "wanted": wanted, "applied": applied})
-            # INFO, not WARNING: with camera latency above the delay this is every hit (the simulated rig
-            # runs at ~0.2 s); the applied times are in state()["departures"] and late_departures.
+            # INFO, not WARNING: with camera latency above the delay this is most hits (the simulated
+            # rig's arrive ~0.12 s after their time); the applied times are logged with each hit.
             log.info(
                 "deathstar: %s hit at t=%.4f s should leave at %.4f s, already past; it leaves now (t=%.4f s)",
                 target_id, t, wanted, applied,
             )
+        else:
+            late_by = 0.0
+        return {"departure_s": float(applied), "late_by_s": float(late_by)}
 
     def finished(self) -> bool:
         return len(self.hit_times) == dynamics.N_PLATES

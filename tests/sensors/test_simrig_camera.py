@@ -55,7 +55,7 @@ def match(pulses, hits, max_px=6.0, max_s=0.1):
 def test_default_rig_finds_99_percent_of_pulses_at_the_right_place_and_time():
     # the plugin's default settings: 30 fps, 20 ms exposure, 1 % dropped frames, jitter,
     # flicker, drift, noise, blooming, keystone
-    _, cam, view, _, _ = build_configs(settings_defaults(), (1280, 720))
+    _, cam, view, _ = build_configs(settings_defaults(), (1280, 720))
     assert cam.drop_rate > 0
     pulses = pulse_train(300, seed=1, spacing=0.2)
     rig, frames, hits = run_pulses(pulses, camera=cam, view=view)
@@ -121,7 +121,7 @@ def test_long_recoil_streak_gives_one_hit_at_its_start():
 
 def test_dropped_frames_and_jitter_are_as_configured():
     cam = CameraConfig(drop_rate=0.2, jitter_s=0.004, delay_s=0.05)
-    rig = CameraRig(cam, ViewGeometry(camera_size=(160, 120)), 4, t0_s=0.0, latency_s=0.0)
+    rig = CameraRig(cam, ViewGeometry(camera_size=(320, 240)), 4, t0_s=0.0, latency_s=0.0)
     frames = rig.process_until(60.0)
     assert rig.stats.dropped / rig.stats.exposed == pytest.approx(0.2, abs=0.03)
     idx = np.array([f.frame.index for f in frames])

@@ -98,6 +98,7 @@ def run(args) -> int:
     from ..protocol import load_protocol, ledger_path, output_path, participants, plan_session
     from ..protocol.seeds import derive_seed
     from ..scheduler import SessionConfig, SessionRunner
+    from ..scheduler.hit_latency import describe as describe_latency
     from ..scheduler.resume import existing_parts, prepare_resume, read_outcomes
     from .run_summary import summary_table
 
@@ -172,6 +173,8 @@ def run(args) -> int:
         outcomes = read_outcomes([Path(p) for p in earlier]) if earlier else {}
         out.print(summary_table(pid, trials, result, outcomes))
         drop = f"{result.dropped} of {result.frames} frames dropped ({100 * result.dropped / max(result.frames, 1):.2f} %)"
+        for line in describe_latency(result.latency, float(disp.fps)):
+            out.print(f"{pid}: {line}")
         out.print(f"{pid}: log written to {result.path} ({drop})")
     sys.stdout.flush()
     return 0

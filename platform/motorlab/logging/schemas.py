@@ -110,6 +110,11 @@ HIT = _schema(
         "nearest_id": _OPT_STR,
         "sensor": _STR,
         "latency_s": {**_OPT_NUM, "description": "arrival minus occurrence"},
+        "first_frame_s": {**_OPT_NUM, "description": "motion: trial s of the first display frame the hit could still change "
+                          "(the first not yet shown when it arrived, or the newest one shown)"},
+        "late_by_s": {**_OPT_NUM, "description": "motion: how much later than its own rule the target reacted (Death Star: "
+                      "departure - (t_trial + shot_to_departure_s), 0 when that time was still to come); null: no reaction"},
+        "departure_s": {**_OPT_NUM, "description": "Death Star: trial s the plate hit leaves the star"},
     },
     ["trial_index", "t_ns", "t_trial", "x", "y", "target_id", "miss_distance_px", "nearest_id", "sensor", "latency_s"],
 )

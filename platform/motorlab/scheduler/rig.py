@@ -57,6 +57,7 @@ class Rig:
         self.clock, self.display, self.pacer, self.log, self.hub, self.view = clock, display, pacer, log, hub, view
         self.frames = 0
         self.dropped = 0
+        self.last_flip_ns: int | None = None  # the newest frame on screen (the hit rule's "already shown")
         self.key_presses = 0  # keys other than Escape, for screens that wait for a key
 
     def frame(self, prepare: Callable[[int], None], trial_index: int | None) -> int:
@@ -67,6 +68,7 @@ class Rig:
         work = self.clock.now_ns() - a
         self.pacer.wait(deadline)
         t_flip = self.display.flip(self.clock)
+        self.last_flip_ns = t_flip
         ft = self.pacer.flipped(deadline, t_flip)
         ft.prepare_ns = work
         self.frames += 1

@@ -13,6 +13,7 @@ from ..api import Sensor, SensorContext, SensorEvent, defaults
 from ..errors import PluginError
 from ..logging.schemas import FOXGLOVE_SENSOR_KINDS, sensor_topic
 from ..logging.writer import SessionLog
+from .hit_latency import HitLatency
 
 DEFAULT_STALL_S = 0.5  # + one poll interval stays well inside the 1 s abort budget
 
@@ -40,6 +41,7 @@ class SensorHub:
         self.entries: list[_Entry] = []
         self.trial_index: int | None = None
         self._watch_from_ns = 0
+        self.latency = HitLatency()  # resolved hits vs the sensors' ground truth, for the run summary
 
     def add(self, name: str, cls: Any, settings: dict[str, Any], context: SensorContext) -> None:
         try:
@@ -100,6 +102,8 @@ class SensorHub:
                     },
                     log_ns,
                 )
+                if ev.kind == "truth":
+                    self.latency.add_truth(ev.data)
                 out.append((e.name, ev))
         return out
 

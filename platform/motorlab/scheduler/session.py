@@ -79,6 +79,7 @@ class SessionResult:
     dropped: int
     status: str  # completed | interrupted | error
     skipped: list[int] = field(default_factory=list)
+    latency: dict[str, Any] = field(default_factory=dict)  # hit_latency.HitLatency.summary()
 
 
 def git_revision() -> str:
@@ -238,7 +239,8 @@ class SessionRunner:
                 log.close()
                 if display is not None:
                     display.close()
-        return SessionResult(cfg.out_path, cfg.part, results, rig.frames if rig else 0, rig.dropped if rig else 0, status)
+        return SessionResult(cfg.out_path, cfg.part, results, rig.frames if rig else 0, rig.dropped if rig else 0, status,
+                             latency=hub.latency.summary())
 
     def _warm_up(self, rig: Rig, trials: list[Any]) -> None:
         """Exercise each target once before the clock matters: first calls may compile (numba) or load assets.

@@ -94,7 +94,11 @@ class TrialRunner:
             self.stalled_sensor = stall[0]
             raise TrialAborted(stall[1])
 
-    def _hits(self, events: list[tuple[str, SensorEvent]], phase: str, t0_ns: int | None) -> list[tuple[str, SensorEvent, Any]]:
+    def _hits(self, events: list[tuple[str, SensorEvent]], phase: str, t0_ns: int | None,
+              frame_t: float | None = None) -> list[tuple[str, SensorEvent, Any]]:
+        """Resolve each hit event once, against the target at the hit's own time. With
+        ``frame_t`` (motion), apply the ones that count now, the target standing at trial
+        time ``frame_t``: the first frame the hit may still change; log what it did."""
         out = []
         now = self.rig.clock.now_ns()
         for name, ev in events:
@@ -102,7 +106,10 @@ class TrialRunner:
                 continue
             with self.rig.view.lock:
                 r = resolve_hit(self.target, ev, sensor=name, trial_index=self.index, phase=phase, t0_ns=t0_ns, now_ns=now)
+                if frame_t is not None:
+                    r.message.update(self._apply_one(r, frame_t))
             self.rig.log.write("/hits", r.message, now)
+            self.rig.hub.latency.add_hit(r.message)
             out.append((name, ev, r))
         return out
 
@@ -211,10 +218,14 @@ class TrialRunner:
             t = max(0.0, (deadline - t0_ns) / NS)
             now = rig.clock.now_ns()
             self._check_stall(now)
-            events = rig.hub.poll()
+            hits, shown = self._split_by_arrival(rig.hub.poll(), t0_ns, state["t"])
+            # A hit that arrived before the newest frame flipped may still act at that frame
+            # (the departure rule's "first frame not yet shown when the hit arrived"): the
+            # state at that instant is the same whether the plate leaves then or later.
+            self._hits(shown, "motion", t0_ns, frame_t=state["t"])
             with rig.view.lock:
                 try:
-                    target.step(t)  # first, so every hit (t_hit <= now < deadline) is a past query
+                    target.step(t)  # before the other hits, so every one (t_hit <= now < deadline) is a past query
                     snap = target.state()
                 except Exception as exc:  # a plugin bug ends this trial, not the session
                     raise TrialAborted(f"target plugin {self.target_name!r} raised in step/state at t={t:.3f} s: {type(exc).__name__}: {exc}") from exc
@@ -222,7 +233,7 @@ class TrialRunner:
             bad = first_nonfinite(snap)
             if bad is not None:
                 raise TrialAborted(f"target plugin {self.target_name!r} diverged: {bad} is not finite at t={t:.3f} s")
-            self._apply(self._hits(events, "motion", t0_ns))
+            self._hits(hits, "motion", t0_ns, frame_t=t)
             with rig.view.lock:
                 shapes = [{"id": s.id, "x": float(s.x), "y": float(s.y), "radius": float(s.radius), "active": bool(s.active)} for s in target.shapes(t)]
             rig.log.write("/target/shapes", {"trial_index": self.index, "t": t, "shapes": shapes}, deadline)
@@ -238,7 +249,7 @@ class TrialRunner:
         # Hits already in flight when the trial ended still count if they happened before the end.
         end_t = state["t"]
         late = [(n, e) for n, e in rig.hub.poll() if (e.t_ns - t0_ns) / NS <= end_t]
-        self._apply(self._hits(late, "motion", t0_ns))
+        self._hits(late, "motion", t0_ns, frame_t=end_t)
         return {
             "end_reason": state["end"],
             "duration_s": end_t,
@@ -249,19 +260,32 @@ class TrialRunner:
             "all_down": bool(target.finished()),
         }
 
-    def _apply(self, resolved: list[tuple[str, SensorEvent, Any]]) -> None:
-        for _, _, r in resolved:
-            if r.counts:
-                self.hits += 1
-                t_hit = r.message["t_trial"]
-                if self.first_hit_s is None:
-                    self.first_hit_s = t_hit
-                if r.result.target_id not in self.elements_down:
-                    self.elements_down.append(r.result.target_id)
-                with self.rig.view.lock:
-                    self.target.apply_hit(r.result.target_id, t_hit)
-            else:
-                self.misses += 1
+    def _split_by_arrival(self, events: list[tuple[str, SensorEvent]], t0_ns: int, shown_t: float):
+        """(other events, hits that arrived by the newest flip and happened by the time it showed)."""
+        last_flip = self.rig.last_flip_ns
+        shown, rest = [], []
+        for name, ev in events:
+            early = (ev.kind == "hit" and last_flip is not None and ev.t_arrival_ns is not None
+                     and ev.t_arrival_ns <= last_flip and (ev.t_ns - t0_ns) / NS <= shown_t)
+            (shown if early else rest).append((name, ev))
+        return rest, shown
+
+    def _apply_one(self, r: Any, frame_t: float) -> dict[str, Any]:
+        """Apply one resolved motion hit; the fields logged with it on /hits."""
+        extra: dict[str, Any] = {"first_frame_s": float(frame_t), "late_by_s": None}
+        if not r.counts:
+            self.misses += 1
+            return extra
+        self.hits += 1
+        t_hit = r.message["t_trial"]
+        if self.first_hit_s is None:
+            self.first_hit_s = t_hit
+        if r.result.target_id not in self.elements_down:
+            self.elements_down.append(r.result.target_id)
+        effect = self.target.apply_hit(r.result.target_id, t_hit)
+        if effect:
+            extra.update({k: effect[k] for k in effect})
+        return extra
 
 
 def _sensor_list(spec: Any) -> list[tuple[str, dict[str, Any]]]:

@@ -186,11 +186,31 @@ class SyntheticCamera:
         return self._noise_bank[k, dy:dy + ch, dx:dx + cw]
 
     # -- frames --------------------------------------------------------------
-    def render(self, t0: float, t1: float, pulses: Iterable[Pulse] = (), patches: Sequence[Patch] = ()) -> np.ndarray:
-        """The uint8 image integrated over the exposure [t0, t1]."""
+    def projection_light(self, image: np.ndarray, level_dn: float = 120.0) -> np.ndarray:
+        """The light (DN per camera pixel) a whole projector image (uint8, projector px)
+        adds when it covers an exposure: white adds ``level_dn``. Pass it to ``render``
+        as ``extra``.
+
+        The projector image is low-passed to the camera's sampling first (a
+        camera pixel covers several projector px), then warped by the view's
+        homography.
+        """
+        import cv2
+
+        cw, ch = self.view.camera_size
+        src = np.asarray(image, np.float32) * np.float32(level_dn / 255.0)
+        if self._scale < 0.8:
+            src = cv2.GaussianBlur(src, (0, 0), 0.5 / self._scale)
+        return cv2.warpPerspective(src, self.H, (cw, ch), flags=cv2.INTER_LINEAR, borderValue=0)
+
+    def render(self, t0: float, t1: float, pulses: Iterable[Pulse] = (), patches: Sequence[Patch] = (),
+               extra: np.ndarray | None = None) -> np.ndarray:
+        """The uint8 image integrated over the exposure [t0, t1] (``extra``: more light, DN per pixel)."""
         cfg = self.config
         exp = t1 - t0
         img = self._ambient_map * np.float32(cfg.ambient_dn * self.ambient_factor(t0, t1))
+        if extra is not None:
+            img = img + extra
         for p in patches:
             ov = overlap(t0, t1, p.t_on_s, p.t_off_s)
             if ov > 0:

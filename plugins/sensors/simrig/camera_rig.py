@@ -3,7 +3,8 @@
 ``CameraRig`` owns the frame schedule, renders each delivered frame at its
 arrival time from the pulses it has been told about, and runs it through
 ``sensors.pipeline.LaserPipeline`` (detector -> latch -> projector px with
-the inverse of the synthetic homography, latency-compensated). It never
+the mapping fitted from the ChArUco board it photographed at start,
+``rig_calibration``; latency-compensated with the latency it is given). It never
 sleeps: the caller decides how fast time goes (real time in the sensor
 plugin, as fast as possible in tests, the self-test and the benchmark).
 """
@@ -22,13 +23,15 @@ from sensors.pipeline import LaserPipeline
 
 from .camera_model import CameraConfig, FrameClock, FrameTiming, Patch, SyntheticCamera
 from .geometry import ViewGeometry
+from .rig_calibration import calibrate_geometry
 from .shooter import Pulse
 
 NS = 1_000_000_000
 
 
 def expected_latency_s(camera: CameraConfig, display_lag_s: float) -> float:
-    """The round trip in the pipeline's convention (sensors/README.md): the mean
+    """The analytic round trip (only to check the self-test's measurement; the rig
+    compensates with the measured one). In the pipeline's convention (sensors/README.md): the mean
     delay from an event to the exposure-midpoint estimate (arrival - exposure/2)
     of the first frame that shows it.
 
@@ -78,8 +81,11 @@ class CameraRig:
             # The pipeline imports its Kalman smoother (filterpy, scipy) on the first
             # multi-frame pulse; import it now so the camera thread never stalls on it.
             import sensors.tracking  # noqa: F401
-        self.pipeline = LaserPipeline(config=detector_config, homography=view.camera_to_projector(),
-                                      latency_s=latency_s, mask=view.projection_mask(), refine=refine)
+        # The real path: the board shown and photographed before the first frame, a fitted
+        # mapping (and the projection mask it implies), never the view's exact homography.
+        self.calibration = calibrate_geometry(self.camera, camera, view, t0_s - 1.0)
+        self.pipeline = LaserPipeline(config=detector_config, homography=self.calibration.mapping,
+                                      latency_s=latency_s, refine=refine)
         self.device_clock_offset_s = device_clock_offset_s  # the camera's own clock started earlier
         self.keep_images = keep_images
         self.stats = RigStats()

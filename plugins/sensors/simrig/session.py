@@ -28,7 +28,8 @@ import numpy as np
 from motorlab.api import Param, SensorEvent, Shape
 
 from .camera_model import CameraConfig
-from .camera_rig import NS, CameraRig, expected_latency_s
+from .camera_rig import NS, CameraRig
+from .rig_calibration import measure_latency, read_latency_file
 from .geometry import ViewGeometry
 from .shooter import STRATEGIES, Pulse, ShooterConfig, SyntheticShooter
 
@@ -67,7 +68,9 @@ SETTINGS: tuple[Param, ...] = (
     # -- the rig
     Param("display_lag_s", 0.02, "s", 0.0, 0.5, doc="projector lag: the shooter sees the target this late"),
     Param("latency_s", -1.0, "s", -1.0, 2.0,
-          doc="round trip subtracted from hit times; -1 = the rig's own (display lag + camera delay + (period - exposure)/2, what platform selftest measures)"),
+          doc="round trip subtracted from hit times; -1 = measured at session start by platform selftest's flash round trip on this rig (or read from latency_file)"),
+    Param("latency_file", "", kind="path",
+          doc="a `platform selftest -o` result whose latency_s is used (when latency_s is -1); empty: measure at session start"),
     Param("seed_offset", 0, "", 0, 2**31 - 1, kind="int", doc="added to the session seed, for a different but reproducible shooter"),
     Param("frame_stats_s", 1.0, "s", 0.1, 60.0, doc="interval of the 'frame' statistics events"),
 )
@@ -78,7 +81,7 @@ def settings_defaults() -> dict[str, Any]:
 
 
 def build_configs(s: dict[str, Any], projector_size: tuple[int, int]):
-    """(ShooterConfig, CameraConfig, ViewGeometry, display_lag_s, latency_s) from settings."""
+    """(ShooterConfig, CameraConfig, ViewGeometry, display_lag_s) from settings."""
     order = tuple(x.strip() for x in str(s["order"]).split(",") if x.strip())
     shooter = ShooterConfig(
         strategy=s["strategy"], order=order, plate4_first=bool(s["plate4_first"]),
@@ -98,11 +101,17 @@ def build_configs(s: dict[str, Any], projector_size: tuple[int, int]):
     )
     view = ViewGeometry(projector_size=tuple(projector_size), camera_size=(w, h),
                         keystone=float(s["keystone"]), upside_down=bool(s["upside_down"]))
-    lag = float(s["display_lag_s"])
-    latency = float(s["latency_s"])
-    if latency < 0:
-        latency = expected_latency_s(camera, lag)
-    return shooter, camera, view, lag, latency
+    return shooter, camera, view, float(s["display_lag_s"])
+
+
+def rig_latency(s: dict[str, Any], camera: CameraConfig, display_lag_s: float, seed) -> dict[str, Any]:
+    """The latency the hits are compensated with, and where it came from: declared
+    (latency_s >= 0), a self-test result file, or the self-test run now."""
+    if float(s["latency_s"]) >= 0:
+        return {"latency_s": float(s["latency_s"]), "source": "declared (setting latency_s)"}
+    if s.get("latency_file"):
+        return read_latency_file(str(s["latency_file"]))
+    return measure_latency(camera, display_lag_s, seed)
 
 
 class RigSession:
@@ -112,8 +121,10 @@ class RigSession:
                  projector_size: tuple[int, int] = (1280, 720), seed: int = 0, t_start_ns: int = 0):
         s = {**settings_defaults(), **settings}
         self.settings = s
-        self.shooter_config, self.camera_config, self.view, self.display_lag_s, self.latency_s = build_configs(s, projector_size)
+        self.shooter_config, self.camera_config, self.view, self.display_lag_s = build_configs(s, projector_size)
         self.seed = (int(seed), int(s["seed_offset"]))
+        self.latency = rig_latency(s, self.camera_config, self.display_lag_s, [*self.seed, 3])
+        self.latency_s = float(self.latency["latency_s"])
         self.target_view = target_view
         pw, ph = projector_size
         self.shooter = SyntheticShooter(self.shooter_config, self._seed("idle", 0), rest_aim=(pw / 2, ph * 0.85))
@@ -244,7 +255,8 @@ class RigSession:
             "status": "configured",
             "camera_size": list(self.view.camera_size), "fps": self.camera_config.fps,
             "exposure_s": self.camera_config.exposure_s, "camera_delay_s": self.camera_config.delay_s,
-            "display_lag_s": self.display_lag_s, "latency_s": self.latency_s,
-            "projector_to_camera": np.asarray(self.view.projector_to_camera()).tolist(),
+            "display_lag_s": self.display_lag_s, "latency_s": self.latency_s, "latency": self.latency,
+            "calibration": self.camera.calibration.info,
+            "projector_to_camera_exact": np.asarray(self.view.projector_to_camera()).tolist(),
             "strategy": self.shooter_config.strategy, "seed": list(self.seed),
         }
