@@ -10,6 +10,8 @@ main loop what happened since the last call, never blocking:
 * ``frame``: every ``frame_stats_every`` frames, counters and timing.
 * ``status``: warm-up done, illumination guard on/off (with its reason),
   the source ending or failing.
+* ``audit``, ``rejected``, ``camera_image``, ``camera_annotations`` (setting
+  ``audit``): the audit trail around every hit (``sensors.audit``).
 
 ``health().last_frame_ns`` is the newest frame's arrival, so the core can
 abort a trial when frames stop coming.
@@ -44,6 +46,7 @@ class NIRCameraSensor(Sensor):
         Param("realtime", True, kind="bool", doc="pace a video file at its frame rate, as a live camera would"),
         Param("emit_spots", False, kind="bool", doc="also emit every detected spot"),
         Param("frame_stats_every", 30, "frames", 1, 100000, kind="int", doc="emit a 'frame' event this often"),
+        Param("audit", True, kind="bool", doc="log camera crops, spot overlays and candidates around every hit (sensors.audit)"),
     )
 
     def __init__(self) -> None:
@@ -162,6 +165,7 @@ class NIRCameraSensor(Sensor):
 
     def _run(self) -> None:
         from .frames import exposure_midpoint_ns
+        from .audit import AuditTrail
         from .pipeline import LaserPipeline
 
         s = self._s
@@ -174,6 +178,7 @@ class NIRCameraSensor(Sensor):
                 {"detector": {"k_sigma": s["k_sigma"], "k_peak": s["k_peak"], "floor_dn": s["floor_dn"]}},
                 homography=self._mapping, latency_s=self._latency_s,
             )
+            audit = AuditTrail(self._emit) if s["audit"] else None  # in this thread: never delays a display frame
             status = "warming_up"
             self._status("capture started", source=str(s["source"]), latency_s=self._latency_s,
                          exposure_set=src.stats.exposure_set, gain_set=src.stats.gain_set, notes=src.stats.notes)
@@ -202,6 +207,8 @@ class NIRCameraSensor(Sensor):
                 for h in hits:
                     self._hits += 1
                     self._emit(self._hit_event(h, frame.t_arrival_ns))
+                if audit is not None:
+                    audit.observe(frame, d, hits, in_trial=self._trial is not None)
                 if self._frames % int(s["frame_stats_every"]) == 0:
                     p = sorted(proc_ns)
                     self._emit(SensorEvent("frame", frame.t_arrival_ns, {
@@ -209,9 +216,13 @@ class NIRCameraSensor(Sensor):
                         "duplicates": src.stats.duplicates, "suppressed": pipe.detector.frames_suppressed,
                         "proc_ms_median": p[len(p) // 2] * 1e-6, "proc_ms_max": p[-1] * 1e-6, "status": d.status,
                     }, t_device_ns=frame.t_device_ns, t_arrival_ns=frame.t_arrival_ns))
-            for h in pipe.flush():
+            last = pipe.flush()
+            for h in last:
                 self._hits += 1
                 self._emit(self._hit_event(h, self._ctx.clock.now_ns()))
+            if audit is not None:
+                audit.add_hits(last)
+                audit.flush()
             if not self._stop.is_set():
                 self._ended = "source ended (end of video file or camera stopped)"
                 self._status(self._ended)

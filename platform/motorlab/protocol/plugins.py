@@ -88,6 +88,6 @@ def resolve_values(decl: Declared, *layers: Mapping[str, Any] | None, base_dir: 
             out[n] = int(v)
         elif p.kind == "floats" and isinstance(v, (list, tuple)):
             out[n] = [float(x) for x in v]
-        elif p.kind == "path" and isinstance(v, str) and base_dir is not None:
+        elif p.kind == "path" and isinstance(v, str) and v and base_dir is not None:  # "" = no file
             out[n] = str((base_dir / v).resolve())
     return out

@@ -28,6 +28,7 @@ import numpy as np
 from motorlab.api import Param, SensorEvent, Shape
 
 from .camera_model import CameraConfig
+from ..audit import AuditTrail
 from .camera_rig import NS, CameraRig
 from .rig_calibration import measure_latency, read_latency_file
 from .geometry import ViewGeometry
@@ -73,6 +74,7 @@ SETTINGS: tuple[Param, ...] = (
           doc="a `platform selftest -o` result whose latency_s is used (when latency_s is -1); empty: measure at session start"),
     Param("seed_offset", 0, "", 0, 2**31 - 1, kind="int", doc="added to the session seed, for a different but reproducible shooter"),
     Param("frame_stats_s", 1.0, "s", 0.1, 60.0, doc="interval of the 'frame' statistics events"),
+    Param("audit", True, kind="bool", doc="log camera crops, spot overlays and candidates around every hit (sensors.audit)"),
 )
 
 
@@ -131,6 +133,7 @@ class RigSession:
         self.camera = CameraRig(self.camera_config, self.view, self._seed("camera", 0), t_start_ns / NS, self.latency_s)
         self._events: collections.deque[SensorEvent] = collections.deque()
         self._lock = threading.Lock()
+        self.audit = AuditTrail(self.emit) if s["audit"] else None
         self._t0_ns: int | None = None  # motion start of the current trial
         self._trial_index: int | None = None
         self._pre_trials = 0  # activator phases started (seeds the shooter before motion)
@@ -228,6 +231,8 @@ class RigSession:
                     "held": bool(h.held), "latency_s": float(h.latency_s),
                     "onset_arrival_ns": int(h.t_arrival_ns),
                 }, t_device_ns=h.t_device_ns, t_arrival_ns=arrival))
+            if self.audit is not None:  # here, in the camera thread: JPEG encoding never delays a display frame
+                self.audit.observe(pf.frame, det, pf.hits, in_trial=self._t0_ns is not None)
             if arrival - self._last_stats_ns >= self.settings["frame_stats_s"] * NS:
                 self._last_stats_ns = arrival
                 st = self.camera.stats
