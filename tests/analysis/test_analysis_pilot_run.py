@@ -8,44 +8,22 @@ computes live from the same hits) for the summary.
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from mcap.reader import make_reader
 
 from motorlab_analysis import load_session
 from motorlab_analysis.report import write_report
 from motorlab_analysis.summary import trial_summary
 
-REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def pilot_log(tmp_path_factory):
+def pilot_log(short_pilot_log):
     """One participant, two short main-block trials in two conditions, everything else as in pilot.yaml."""
-    folder = tmp_path_factory.mktemp("pilot")
-    protocol = yaml.safe_load((REPO / "protocols" / "pilot.yaml").read_text())
-    protocol["participants"] = {"count": 1, "prefix": "P"}
-    protocol["trial"].update({"iti_s": 0.2, "timeout_s": 6.0})
-    for screen in protocol.get("screens", {}).values():
-        screen["duration_s"] = 0.1
-    main = next(b for b in protocol["blocks"] if b["name"] == "main")
-    main["repetitions"] = 1
-    main["conditions"] = [c for c in main["conditions"] if c["name"] in ("short-delay", "high-damping")]
-    protocol["blocks"] = [main]
-    path = folder / "pilot_short.yaml"
-    path.write_text(yaml.safe_dump(protocol))
-    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy", "PYGAME_HIDE_SUPPORT_PROMPT": "1"}
-    done = subprocess.run([sys.executable, "-m", "motorlab.cli", "run", str(path), "--out", str(folder), "--headless",
-                           "--no-realtime"], env=env, capture_output=True, text=True, timeout=180)
-    assert done.returncode == 0, done.stderr[-3000:]
-    (log,) = sorted(folder.rglob("*.mcap"))
-    return log
+    return short_pilot_log[0]
 
 
 def _reference_messages(path: Path) -> dict[str, list[tuple[int, dict]]]:

@@ -11,57 +11,35 @@ from __future__ import annotations
 
 import base64
 import json
-import os
-import subprocess
-import sys
 from collections import defaultdict
-from pathlib import Path
 
 import cv2
 import jsonschema
 import numpy as np
 import pytest
-import yaml
 from mcap.reader import make_reader
 
 from motorlab.logging import foxglove as fg
 from sensors.simrig.accuracy import rig_accuracy
 from sensors.simrig.camera_rig import expected_latency_s
-from sensors.simrig.geometry import ViewGeometry, apply
+from sensors.simrig.geometry import apply
 from sensors.simrig.session import build_configs, settings_defaults
 
-REPO = Path(__file__).resolve().parents[2]
 NS = 1_000_000_000
 SENSOR = "simulated_rig"
 
 
 @pytest.fixture(scope="module")
-def pilot(tmp_path_factory):
-    """(messages by topic as (log_time, message), stdout) of one short pilot session."""
-    folder = tmp_path_factory.mktemp("rig_pilot")
-    protocol = yaml.safe_load((REPO / "protocols" / "pilot.yaml").read_text())
-    protocol["participants"] = {"count": 1, "prefix": "P"}
-    protocol["trial"].update({"iti_s": 0.7, "timeout_s": 6.0})  # the ITI lets each trial's last audit out
-    for screen in protocol.get("screens", {}).values():
-        screen["duration_s"] = 0.1
-    main = next(b for b in protocol["blocks"] if b["name"] == "main")
-    main["repetitions"] = 1
-    main["conditions"] = [c for c in main["conditions"] if c["name"] in ("short-delay", "high-damping")]
-    protocol["blocks"] = [main]
-    path = folder / "pilot_short.yaml"
-    path.write_text(yaml.safe_dump(protocol))
-    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy", "PYGAME_HIDE_SUPPORT_PROMPT": "1"}
-    done = subprocess.run([sys.executable, "-m", "motorlab.cli", "run", str(path), "--out", str(folder), "--headless",
-                           "--no-realtime"], env=env, capture_output=True, text=True, timeout=240)
-    assert done.returncode == 0, done.stderr[-3000:]
-    (log,) = sorted(folder.rglob("*.mcap"))
+def pilot(short_pilot_log):
+    """(messages by topic as (log_time, message, bytes), schema names by topic, stdout) of one short pilot session."""
+    log, stdout = short_pilot_log
     topics: dict[str, list] = defaultdict(list)
     schemas: dict[str, str] = {}
     with open(log, "rb") as fh:
         for sc, ch, m in make_reader(fh).iter_messages(log_time_order=False):
             topics[ch.topic].append((m.log_time, json.loads(m.data), len(m.data)))
             schemas[ch.topic] = sc.name
-    return topics, schemas, done.stdout
+    return topics, schemas, stdout
 
 
 def _data(topics, kind):
