@@ -20,6 +20,7 @@ import pytest
 from mcap.reader import make_reader
 
 from motorlab.logging import foxglove as fg
+from sensors.latch import LatchConfig
 from sensors.simrig.accuracy import rig_accuracy
 from sensors.simrig.camera_rig import expected_latency_s
 from sensors.simrig.geometry import apply
@@ -104,8 +105,11 @@ def test_each_hit_is_resolved_once_and_the_rig_saw_every_pulse(pilot):
     assert abs(acc.time_error_s["mean"]) < 0.01 and acc.time_error_s["max_abs"] < 1 / 30
 
 
-@pytest.mark.xfail(strict=True, reason="the latch still reports a hit when its pulse ends (one frame after), "
-                   "not at its rising edge: issue 10 item 1/2, the detection engineer's change")
+LATCH_AT_ONSET = getattr(LatchConfig(), "emit", "pulse_end") == "onset"
+
+
+@pytest.mark.xfail(not LATCH_AT_ONSET, strict=True, reason="this latch reports a hit when its pulse ends (one frame "
+                   "after), not at its rising edge (issue 10: the detection side's change)")
 def test_hits_arrive_with_their_onset_frame(pilot):
     topics, _, _ = pilot
     for d, (_, m, _) in zip(_data(topics, "hit"), topics[f"/sensor/{SENSOR}/hit"]):
