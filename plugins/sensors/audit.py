@@ -168,8 +168,8 @@ class AuditTrail:
 
     # -- rejected candidates away from hits ----------------------------------------
     def _report_rejected(self, s: _Seen) -> None:
-        if s.frame.index in self._covered:
-            return
+        if s.frame.index in self._covered or any(s.t_mid_ns <= p.due_ns for p in self._pending):
+            return  # listed (or to be listed) with a hit
         self._refill(s.t_mid_ns)
         image = None
         if self._budget > 0:
@@ -180,7 +180,9 @@ class AuditTrail:
 
     def _refill(self, t_ns: int) -> None:
         cfg = self.config
-        if self._budget_t is not None:
+        if self._budget_t is None:
+            self._budget = cfg.reject_bytes_per_s  # start with one second's worth
+        else:
             self._budget = min(self._budget + (t_ns - self._budget_t) / 1e9 * cfg.reject_bytes_per_s, cfg.reject_bytes_per_s)
         self._budget_t = t_ns
 
