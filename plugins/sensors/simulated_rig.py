@@ -86,10 +86,11 @@ class SimulatedRigSensor(Sensor):
                     continue
                 rig.on_camera(clock.now_ns())
         except Exception as exc:  # report, never die silently: health() turns not ok
-            self._error = f"{type(exc).__name__}: {exc}"
+            error = f"{type(exc).__name__}: {exc}"
             now = clock.now_ns()
-            rig.emit(SensorEvent("status", now, {"status": "error", "reason": self._error,
+            rig.emit(SensorEvent("status", now, {"status": "error", "reason": error,
                                                   "traceback": traceback.format_exc(limit=5)}, t_arrival_ns=now))
+            self._error = error  # after the event: whoever sees health() fail finds the reason in poll()
 
     # -- host side ------------------------------------------------------------
     def poll(self) -> list[SensorEvent]:
