@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from deathstar.video import tracker
+from deathstar.video import anchors, tracker
 from deathstar.video.paint import ARM_BGR, STAR_BGR, HSVRange, parse_hsv
 from motorlab.errors import BadInput
 
@@ -24,15 +24,15 @@ def test_camera_motion_recovers_rotation_scale_and_translation_from_two_anchors(
         pts = ref @ R.T + d
         frames.append([(pts[0, 0], pts[0, 1], 700.0), (pts[1, 0], pts[1, 1], 700.0)])
         truth.append((R, d))
-    M, ok, n_anchor = tracker._camera_motion(frames, 21, 0.2)
-    assert n_anchor == 2 and ok.all()
+    M, ok, refs = anchors.camera_motion(frames, 21, 0.2)
+    assert len(refs) == 2 and ok.all()
     # Mapping a shaken frame's point back must land where it would be in the reference frame
     # (the reference is the median pose, so compare relative to frame 0's correction).
     probe = np.array([160.0, 120.0])
     back = []
     for k, (R, d) in enumerate(truth):
         shaken = R @ probe + d
-        u, v = tracker._apply(M[k : k + 1], np.array([shaken[0]]), np.array([shaken[1]]))
+        u, v = anchors.apply(M[k : k + 1], np.array([shaken[0]]), np.array([shaken[1]]))
         back.append((u[0], v[0]))
     back = np.array(back)
     assert np.max(np.abs(back - back.mean(axis=0))) < 0.2  # the probe no longer shakes
@@ -41,7 +41,7 @@ def test_camera_motion_recovers_rotation_scale_and_translation_from_two_anchors(
 def test_an_anchor_under_smoke_is_not_trusted():
     frames = [[(40.0, 200.0, 700.0), (300.0, 200.0, 700.0)] for _ in range(60)]
     frames[30] = [(44.0, 203.0, 350.0), (300.0, 200.0, 700.0)]  # left anchor half hidden and biased
-    M, ok, _ = tracker._camera_motion(frames, 21, 0.2)
+    M, ok, _ = anchors.camera_motion(frames, 21, 0.2)
     assert ok[30]
     # Translation from the right anchor only: the biased left one does not move the correction.
     assert M[30, 0, 2] == pytest.approx(0.0, abs=1e-9) and M[30, 1, 2] == pytest.approx(0.0, abs=1e-9)

@@ -66,9 +66,12 @@ def test_short_arc_falls_back_to_a_level_camera_and_the_plate_scale():
     ang = np.linspace(-1.62, -1.52, 200)  # a tenth of a radian: no usable curvature
     u, v = 160 + 70 * np.cos(ang), 50 - 70 * np.sin(ang)
     rest_u, rest_v = np.array([160.0]), np.array([120.0])
-    fit, method = geo.find_pivot(u, v, rest_u, rest_v, L2_prior_px=70.0)
-    assert method.startswith("level camera")
+    ring = geo.PlateRing(L1_px=70.0 / 1.1, sigma_px=0.2, frames=10, source="test")
+    fit, method = geo.find_pivot(u, v, rest_u, rest_v, ring, L2_over_L1=1.1)
+    assert method.startswith("rest pose below the pivot")
     assert (fit.cx, fit.cy, fit.r) == pytest.approx((160.0, 50.0, 70.0), abs=1e-9)
+    # The vertical uncertainty carries the ring's, scaled to L2; both carry the hub centre's bias.
+    assert fit.sigma_v >= 0.2 * 1.1 and fit.sigma_u >= geo.HUB_BIAS_PX
 
 
 def test_unwrap_survives_a_wild_sample_without_slipping_two_pi():

@@ -128,8 +128,10 @@ def _print_summary(out) -> None:
     print(f"  t = 0 is the first shot heard ({shots[0].t:.4f} s into the video) + shot_to_departure_s ({r.t0_video_s - shots[0].t:g} s)")
     print(f"  shots heard (s from the first frame): {', '.join(f'{s.t:.4f}' for s in shots)}"
           + (f"; {len(out.shots.echoes_rejected)} echo(es) rejected" if out.shots.echoes_rejected else ""))
-    print(f"  geometry (px): pivot ({g.pivot_u:.1f}, {g.pivot_v:.1f}), L2 {g.L2_px:.1f}, L1 {g.L1_px:.1f} ({g.method}; arc {g.arc_rad:.2f} rad)"
-          if g.L1_px else f"  geometry (px): pivot ({g.pivot_u:.1f}, {g.pivot_v:.1f}), L2 {g.L2_px:.1f} ({g.method})")
+    pivot = f"pivot ({g.pivot_u:.1f}, {g.pivot_v:.1f}) +- ({g.pivot_sigma_u:.1f}, {g.pivot_sigma_v:.1f})"
+    print(f"  geometry (px): {pivot}, L2 {g.L2_px:.1f}, L1 {g.L1_px:.1f} +- {g.L1_sigma_px:.1f} ({g.method}; arc {g.arc_rad:.2f} rad)"
+          if g.L1_px else f"  geometry (px): {pivot}, L2 {g.L2_px:.1f} ({g.method})")
+    print(f"  anchors (px): " + ", ".join(f"({r.u:.1f}, {r.v:.1f}) area {r.area:.0f}, seen in {r.seen:.0%} of frames" for r in r.anchors))
     rej = {k: v for k, v in r.rejected.items() if k not in ("frames",)}
     print(f"  rejected frames (left empty): {rej.get('total', 0)} of {r.rejected['frames']}"
           + (" (" + ", ".join(f"{k} {v}" for k, v in rej.items() if k != "total") + ")" if rej.get("total") else ""))

@@ -28,6 +28,7 @@ from deathstar.dynamics import ALPHA
 
 from motorlab.errors import BadInput
 
+MAD_TO_SIGMA = 1.4826
 COLOURED_PLATE = 4  # the activator plate; its arm is the coloured one
 ARM_PHASE = (COLOURED_PLATE - 1) * ALPHA  # phi_4 = theta1 + 3 alpha
 
@@ -39,6 +40,8 @@ class CircleFit:
     r: float
     rms_px: float
     arc_rad: float  # angle the data span around the centre: a short arc fits poorly
+    sigma_u: float = math.nan  # 1-sigma uncertainty of the centre (pixels)
+    sigma_v: float = math.nan
 
 
 def kasa_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -70,7 +73,15 @@ def fit_circle(x: np.ndarray, y: np.ndarray, loss_scale_px: float = 1.0) -> Circ
     sol = least_squares(resid, [cx, cy, r], loss="soft_l1", f_scale=loss_scale_px)
     cx, cy, r = sol.x
     res = resid(sol.x)
-    return CircleFit(float(cx), float(cy), float(abs(r)), float(np.sqrt(np.median(res * res))), _arc(x, y, cx, cy))
+    # Centre uncertainty from the fit's Jacobian, scaled by the robust spread of the residuals.
+    sigma = MAD_TO_SIGMA * float(np.median(np.abs(res - np.median(res))))
+    J = sol.jac
+    try:
+        cov = np.linalg.inv(J.T @ J) * sigma * sigma
+        su, sv = float(math.sqrt(max(cov[0, 0], 0.0))), float(math.sqrt(max(cov[1, 1], 0.0)))
+    except np.linalg.LinAlgError:
+        su = sv = math.inf
+    return CircleFit(float(cx), float(cy), float(abs(r)), float(np.sqrt(np.median(res * res))), _arc(x, y, cx, cy), su, sv)
 
 
 def _finite(x, y):
@@ -93,34 +104,98 @@ class Geometry:
     roll_rad: float
     circle_rms_px: float
     arc_rad: float
-    method: str  # "circle fit", or "level camera, known radius" for short arcs
+    method: str  # "circle fit", or "rest pose below the pivot, ..." for short arcs
+    pivot_sigma_u: float = math.nan  # 1-sigma uncertainty of the pivot (pixels); see find_pivot for what it covers
+    pivot_sigma_v: float = math.nan
+    L1_sigma_px: float | None = None
+    L1_source: str | None = None  # which frames' plates gave L1
+    hub_radius_px: float | None = None  # the hub's radius at rest (plates are looked for beyond two of it)
 
     def as_dict(self) -> dict:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
 
 
 MIN_ARC_RAD = 0.6  # below this the free circle fit's radius is unreliable
+HUB_BIAS_PX = 0.5  # the hub centre's typical error on compressed video (tests/tracking: median 0.5 px at 240 fps, 0.8 at 24)
+MIN_REST_FRAMES = 3  # frames of the rest pose needed to take the plate ring from it
 
 
-def find_pivot(u: np.ndarray, v: np.ndarray, rest_u: np.ndarray, rest_v: np.ndarray, L2_prior_px: float | None) -> tuple[CircleFit, str]:
-    """Pivot circle from star centres (image pixels); falls back to a known radius on short arcs."""
+@dataclass(frozen=True)
+class PlateRing:
+    """The plates' distance from the hub (= L1 in pixels) and where it was measured."""
+
+    L1_px: float
+    sigma_px: float  # 1-sigma uncertainty of L1_px
+    frames: int
+    source: str
+
+
+def _robust_sigma(x: np.ndarray) -> float:
+    return MAD_TO_SIGMA * float(np.median(np.abs(x - np.median(x)))) if x.size else math.nan
+
+
+def plate_ring(plate_dist: np.ndarray, rest: np.ndarray) -> PlateRing | None:
+    """L1 in pixels from the plates' distance to the hub, measured where all plates are on.
+
+    In the rest pose (before plate 4 leaves) the plates sit on their ring,
+    still, without smoke. Later frames mix in plates flying away (farther
+    out every frame) and fewer plates, so they are used only when the video
+    shows no rest pose. The uncertainty is the robust spread over frames
+    over the square root of their number.
+    """
+    d = np.asarray(plate_dist, dtype=float)
+    ok = np.isfinite(d)
+    source = "plates at rest (before plate 4 leaves)"
+    pick = ok & np.asarray(rest, bool)
+    if pick.sum() < MIN_REST_FRAMES:
+        pick, source = ok, "plates in every 10th frame (the video shows too little rest pose; flying plates may lengthen it)"
+    if not pick.any():
+        return None
+    x = d[pick]
+    # Spread over frames over sqrt(n), plus the plate and hub centroids' bias (half a pixel each) that averaging keeps.
+    sigma = math.hypot(max(_robust_sigma(x), 0.5) / math.sqrt(x.size), HUB_BIAS_PX * math.sqrt(2))
+    return PlateRing(float(np.median(x)), float(sigma), int(x.size), source)
+
+
+def find_pivot(u: np.ndarray, v: np.ndarray, rest_u: np.ndarray, rest_v: np.ndarray, ring: PlateRing | None,
+               L2_over_L1: float) -> tuple[CircleFit, str]:
+    """Pivot circle from star centres (image pixels); on short arcs, from the target's known geometry.
+
+    A free circle fit needs curvature: an arc of >= MIN_ARC_RAD whose radius
+    agrees with the plate ring's scale. Otherwise the pivot is placed from
+    what the target itself fixes: L2 = L1 (the plate ring, in pixels) x the
+    nominal L2/L1, and at rest the star hangs straight below the pivot (a
+    level camera). The reported uncertainty then covers the rest position's
+    spread and the ring's; a tilted camera adds L2 x tilt sideways.
+    """
+    L2_prior = ring.L1_px * L2_over_L1 if ring else None
     free = fit_circle(u, v)
-    plausible = L2_prior_px is None or abs(free.r / L2_prior_px - 1.0) < 0.15
+    plausible = L2_prior is None or abs(free.r / L2_prior - 1.0) < 0.15
     if free.arc_rad >= MIN_ARC_RAD and plausible:
         return free, "circle fit"
-    if L2_prior_px is None:
+    if L2_prior is None:
         raise BadInput(
             f"the star swings over only {free.arc_rad:.2f} rad of its circle (need >= {MIN_ARC_RAD}), too little to find the pivot, "
             "and no plates were found to give the scale; check --hsv-plate with --preview, or track a trial with a larger swing"
         )
-    # Too short an arc to see curvature: assume a level camera, pivot straight above the rest position.
-    ru = float(np.median(rest_u)) if rest_u.size else float(np.nanmedian(u))
-    rv = float(np.median(rest_v)) if rest_v.size else float(np.nanmedian(v))
-    res = np.hypot(np.asarray(u) - ru, np.asarray(v) - (rv - L2_prior_px)) - L2_prior_px
-    res = res[np.isfinite(res)]
+    ru_all = np.asarray(rest_u, dtype=float)
+    rv_all = np.asarray(rest_v, dtype=float)
+    ok = np.isfinite(ru_all) & np.isfinite(rv_all)
+    if ok.sum() >= 1:
+        ru, rv = ru_all[ok], rv_all[ok]
+        where = "rest pose"
+    else:
+        ru, rv = _finite(u, v)
+        where = "median position (no rest frames)"
+    cu, cv = float(np.median(ru)), float(np.median(rv))
+    n = ru.size
+    # Statistical spread of the rest position plus the hub centre's own bias, which averaging does not remove.
+    sigma_u = math.hypot(max(_robust_sigma(ru), 0.3) / math.sqrt(n), HUB_BIAS_PX)
+    sigma_v = math.hypot(max(_robust_sigma(rv), 0.3) / math.sqrt(n), HUB_BIAS_PX, ring.sigma_px * L2_over_L1)
     uu, vv = _finite(u, v)
-    arc = _arc(uu, vv, ru, rv - L2_prior_px)
-    return CircleFit(ru, rv - L2_prior_px, L2_prior_px, float(np.sqrt(np.median(res * res))), arc), "level camera, known radius"
+    res = np.hypot(uu - cu, vv - (cv - L2_prior)) - L2_prior
+    fit = CircleFit(cu, cv - L2_prior, L2_prior, float(np.sqrt(np.median(res * res))), _arc(uu, vv, cu, cv - L2_prior), sigma_u, sigma_v)
+    return fit, f"{where} below the pivot (level camera), L2 from the plate ring"
 
 
 def camera_roll(pivot_u: float, pivot_v: float, rest_u: np.ndarray, rest_v: np.ndarray) -> float:

@@ -125,6 +125,7 @@ def track_trial(
         "plates": list(order) if order else None,
         "plates_complete": complete,
         "geometry_px": g.as_dict(),
+        "anchors_px": [r.as_dict() for r in result.anchors],
         "scale_px_per_m": g.L2_px / float(params.get("L2", TABLE1["L2"])),
         "rows_written": int(len(rows)),
         "rejected_in_written_rows": {**rejected_written, "total": int(sum(rejected_written.values()))},

@@ -49,6 +49,7 @@ class RenderSettings:
     dust: bool = True
     hulls: bool = True
     gross_occlusions_s: tuple[float, ...] = ()  # motion times t of dense smoke right over the star
+    anchor_occlusions_s: tuple[float, ...] = ()  # motion times t of dense smoke drifting over the left anchor
     noise_sigma: float = 2.0  # sensor noise, grey levels
     crf: int = 16
     seed: int = 0
@@ -58,7 +59,7 @@ class RenderSettings:
 @dataclass
 class RenderedVideo:
     path: Path
-    truth: pd.DataFrame  # per frame: frame, tau, t, theta1, theta2, star/arm_visible, true pixel positions of star centre and anchors
+    truth: pd.DataFrame  # per frame: frame, tau, t, theta1, theta2, star/arm/anchor0/anchor1_visible, true pixel positions of star centre and anchors
     shot_times_video_s: np.ndarray  # when each shot is heard, seconds from the first frame
     departure_video_s: float  # tau of t = 0
     fps: float
@@ -297,6 +298,9 @@ def render_trial(
         st = state_at(t_occ)
         xc, yc = -L2 * math.cos(st[2]), -L2 * math.sin(st[2])
         puffs.append(Puff(tau0 + t_occ - 0.15, xc, yc, 0, 0, L1 * 0.9, 0.3, 3.0, 0.4, paint.SMOKE_BGR))  # opaque core
+    for t_occ in s.anchor_occlusions_s:
+        ax, ay = anchors[0]
+        puffs.append(Puff(tau0 + t_occ - 0.2, ax - 0.3, ay, 0.8, 0, 0.25, 0.2, 3.0, 0.8, paint.SMOKE_BGR))
 
     # Departing plates fly off ballistically with their velocity at departure plus a push.
     flights = {}
@@ -320,6 +324,7 @@ def render_trial(
         th1, th2 = st[0], st[2]
         (xs, ys), (xp, yp) = positions(th1, th2, L1, L2)
         xs, ys = float(xs), float(ys)
+        flying = []  # departing plates in view (world metres)
         # Stand: two legs to the ground and the hinge arm (drawn behind the star).
         _bar(img, m, 0.0, 0.05, -0.9, ground_y, 0.08, paint.FRAME_BGR)
         _bar(img, m, 0.0, 0.05, 0.9, ground_y, 0.08, paint.FRAME_BGR)
@@ -339,8 +344,12 @@ def render_trial(
                 age = t - dep_t[i]
                 x0, y0, vx, vy = flights[i]
                 _disc(img, m, x0 + vx * age, y0 + vy * age - 4.9 * age * age, 0.11, colour)
+                if want_occlusion:  # a departing plate flies in front of the star: it hides what it covers
+                    flying.append((x0 + vx * age, y0 + vy * age - 4.9 * age * age))
         # Occluders; with want_occlusion, also the fraction of light each pixel loses to them.
         occl = np.zeros(img.shape[:2], np.float32) if want_occlusion else None
+        for fx, fy in flying:
+            _disc(occl, m, fx, fy, 0.11, 1.0)
         for p in puffs:
             ps = p.at(tau)
             if ps is not None:
@@ -357,8 +366,13 @@ def render_trial(
         return occl
 
     def mask_of(tau, colour_key):
-        """Where the star body (or the coloured arm) would be, drawn alone."""
+        """Where the star body (or the coloured arm, or an anchor) would be, drawn alone."""
         m = scene.matrix(tau)
+        if colour_key.startswith("anchor"):
+            ax, ay = scene.anchors[int(colour_key[-1])]
+            mask = np.zeros((s.height, s.width), np.uint8)
+            _poly(mask, m, [ax - 0.15, ax + 0.15, ax + 0.15, ax - 0.15], [ay - 0.15, ay - 0.15, ay + 0.15, ay + 0.15], 255)
+            return mask > 127
         st = state_at(tau - tau0)
         (xs, ys), (xp, yp) = positions(st[0], st[2], L1, L2)
         mask = np.zeros((s.height, s.width), np.uint8)
@@ -395,7 +409,7 @@ def render_trial(
             tau_k = frame_tau[k]
             st = state_at(tau_k - tau0)
             vis = {}
-            for key in ("star", "arm"):
+            for key in ("star", "arm", "anchor0", "anchor1"):
                 mk = mask_of(tau_k, key)
                 n_px = mk.sum()
                 vis[key] = float(1.0 - occl_mid[mk].sum() / n_px) if n_px else 0.0
@@ -403,9 +417,9 @@ def render_trial(
             m_k = scene.matrix(tau_k)
             su, sv = _to_px(m_k, -L2 * math.cos(st[2]), -L2 * math.sin(st[2]))
             (a0u, a1u), (a0v, a1v) = _to_px(m_k, np.array([a[0] for a in anchors]), np.array([a[1] for a in anchors]))
-            rows.append((k, tau_k, tau_k - tau0, float(st[0]), float(st[2]), vis["star"], vis["arm"], float(su), float(sv), float(a0u), float(a0v), float(a1u), float(a1v)))
+            rows.append((k, tau_k, tau_k - tau0, float(st[0]), float(st[2]), vis["star"], vis["arm"], vis["anchor0"], vis["anchor1"], float(su), float(sv), float(a0u), float(a0v), float(a1u), float(a1v)))
         writer.write_audio(audio)
-    truth = pd.DataFrame(rows, columns=["frame", "tau", "t", "theta1", "theta2", "star_visible", "arm_visible",
+    truth = pd.DataFrame(rows, columns=["frame", "tau", "t", "theta1", "theta2", "star_visible", "arm_visible", "anchor0_visible", "anchor1_visible",
                                         "star_u", "star_v", "anchor0_u", "anchor0_v", "anchor1_u", "anchor1_v"])
     pivot = _to_px(np.array([[scene.scale, 0, scene.cx], [0, -scene.scale, scene.cy]]), 0.0, 0.0)
     return RenderedVideo(out_path, truth, shot_taus, tau0, s.fps, scene.scale, (float(pivot[0]), float(pivot[1])))

@@ -26,6 +26,7 @@ import pandas as pd
 
 from motorlab.errors import BadInput
 
+from . import anchors as anchor_match
 from . import geometry as geo
 from . import outliers
 from .media import iter_frames, video_info
@@ -54,8 +55,9 @@ class FrameBlobs:
 
     star: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     arm: tuple[float, float, float] = (math.nan, math.nan, math.nan)
-    anchors: list[tuple[float, float, float]] = field(default_factory=list)  # (u, v, area), left to right
-    plate_dist: float = math.nan  # median distance of the white plates from the star centre
+    anchors: list[tuple[float, float, float]] = field(default_factory=list)  # (u, v, area) of every anchor-coloured blob, largest first
+    hub_radius: float = math.nan  # depth of the hub in the star blob (pixels): the hub's radius
+    plate_dist: float = math.nan  # median distance of the white plates from the star centre (beyond two hub radii)
 
 
 def hsv_mask(hsv: np.ndarray, r: HSVRange) -> np.ndarray:
@@ -72,7 +74,7 @@ def _components(mask: np.ndarray, min_px: int):
     return labels, stats, cents, keep
 
 
-def hub_centre(mask: np.ndarray) -> tuple[float, float]:
+def hub_centre(mask: np.ndarray) -> tuple[float, float, float]:
     """Centre of the star's hub: the thickest part of its blob (mask cropped to the blob's box).
 
     Not the blob's centroid: each plate hides the end of its arm, so the
@@ -81,7 +83,7 @@ def hub_centre(mask: np.ndarray) -> tuple[float, float]:
     than half that depth, connected to it, form a disc around the hub's
     centre, and their depth-weighted centroid is that centre to a fraction
     of a pixel. "Near the centroid" matters at low frame rates: a fast-spinning
-    arm blurs into a wedge that can be as thick as the hub.
+    arm blurs into a wedge that can be as thick as the hub. Returns (u, v, radius).
     """
     depth = cv2.distanceTransform(np.pad(mask, 1), cv2.DIST_L2, 5)
     mo = cv2.moments(mask, binaryImage=True)
@@ -95,7 +97,7 @@ def hub_centre(mask: np.ndarray) -> tuple[float, float]:
     _, labels = cv2.connectedComponents(core)
     weights = np.where(labels == labels[peak], depth, 0.0).astype(np.float32)
     mo = cv2.moments(weights)
-    return mo["m10"] / mo["m00"] - 1, mo["m01"] / mo["m00"] - 1
+    return mo["m10"] / mo["m00"] - 1, mo["m01"] / mo["m00"] - 1, float(depth[peak])
 
 
 def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) -> tuple[FrameBlobs, dict[str, np.ndarray]]:
@@ -118,7 +120,7 @@ def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) 
         star_label = max(keep, key=lambda k: stats[k, cv2.CC_STAT_AREA])
         bx, by, bw, bh = (int(v) for v in stats[star_label, :4])
         star_mask = (labels[by : by + bh, bx : bx + bw] == star_label).astype(np.uint8)
-        hu, hv = hub_centre(star_mask)
+        hu, hv, out.hub_radius = hub_centre(star_mask)
         out.star = (hu + bx + x0, hv + by + y0, float(stats[star_label, cv2.CC_STAT_AREA]))
         # Arm: arm paint inside that star blob (the star has one coloured arm).
         arm_in = cv2.bitwise_and(m_arm[by : by + bh, bx : bx + bw], star_mask * 255)
@@ -137,23 +139,27 @@ def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) 
                 au, av = out.star[0] + du * reach, out.star[1] + dv * reach
             out.arm = (au, av, mo["m00"])
 
-    # Anchors: the two largest anchor blobs, left to right (one is enough for translation).
+    # Anchor-coloured blobs, largest first; which of them are the anchors is decided over the
+    # whole video (deathstar.video.anchors), not per frame.
     labels_a, stats_a, _, keep_a = _components(m_anchor, s.min_blob_px)
-    for k in sorted(keep_a, key=lambda j: -stats_a[j, cv2.CC_STAT_AREA])[:2]:
+    for k in sorted(keep_a, key=lambda j: -stats_a[j, cv2.CC_STAT_AREA])[:MAX_ANCHOR_BLOBS]:
         bx, by, bw, bh = (int(v) for v in stats_a[k, :4])
         mo = cv2.moments((labels_a[by : by + bh, bx : bx + bw] == k).astype(np.uint8), binaryImage=True)
         out.anchors.append((mo["m10"] / mo["m00"] + bx + x0, mo["m01"] / mo["m00"] + by + y0, mo["m00"]))
-    out.anchors.sort()
 
     masks = {"star": m_star, "arm": m_arm, "anchor": m_anchor}
     if want_plates and star_label is not None:
         m_plate = hsv_mask(hsv, s.plate)
         p_labels, p_stats, p_cents, p_keep = _components(m_plate, s.min_blob_px)
         d = [math.hypot(p_cents[k][0] + x0 - out.star[0], p_cents[k][1] + y0 - out.star[1]) for k in p_keep]
+        d = [x for x in d if x > 2 * out.hub_radius]  # plates sit on the arms' ends, never on the hub (smoke over it may be white)
         if d:
             out.plate_dist = float(np.median(d))
         masks["plate"] = m_plate
     return out, masks
+
+
+MAX_ANCHOR_BLOBS = 8  # per frame; artefacts beyond the largest few cannot be anchors
 
 
 @dataclass
@@ -163,53 +169,16 @@ class TrackResult:
     fps: float
     rejected: dict[str, int]
     t0_video_s: float  # video time of t = 0
+    anchors: list[anchor_match.AnchorRef] = field(default_factory=list)  # reference anchors (image pixels)
 
 
-def _camera_motion(anchors: list[list[tuple[float, float, float]]], window: int, tolerance: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """Per-frame similarity transform (2x3) that maps a frame's pixels back onto the reference frame.
+def measure_video(path: Path, s: TrackSettings, plate_every: int = 10, plates_until_s: float = -math.inf) -> tuple[pd.DataFrame, list, float]:
+    """Raw blob measurements of every frame (full-image pixels), the anchor-coloured blobs per frame, and the frame rate.
 
-    Reference = the median anchor positions over the whole video. An anchor
-    whose blob area strays from its running median (smoke or a hull over it)
-    is not trusted in that frame. With both of two anchors trusted: rotation,
-    scale and translation; with one: translation only (the roll of a shaking
-    camera is a fraction of a degree); with none: NaN (the frame is dropped).
+    Plates are measured in every frame before ``plates_until_s`` (the rest
+    pose, all plates on: where the plate ring is known) and in every
+    ``plate_every``-th frame after it.
     """
-    n = len(anchors)
-    counts = np.array([len(a) for a in anchors])
-    n_ref = int(np.bincount(counts).argmax()) if n else 0
-    if n_ref == 0:
-        return np.full((n, 2, 3), np.nan), np.zeros(n, bool), 0
-    pts = np.full((n, n_ref, 3), np.nan)
-    for k, a in enumerate(anchors):
-        if len(a) == n_ref:
-            pts[k] = a
-    trusted = np.stack([outliers.area_gate(pts[:, j, 2], window, tolerance) for j in range(n_ref)], axis=1)
-    pts[~trusted] = np.nan
-    ref = np.nanmedian(pts[:, :, :2], axis=0)
-    M = np.full((n, 2, 3), np.nan)
-    for k in range(n):
-        ok = trusted[k]
-        if n_ref >= 2 and ok.all():
-            # Similarity from two point pairs, via complex numbers: z_ref = a z + b.
-            z = pts[k, :, 0] + 1j * pts[k, :, 1]
-            zr = ref[:, 0] + 1j * ref[:, 1]
-            a = (zr[1] - zr[0]) / (z[1] - z[0])
-            b = zr[0] - a * z[0]
-            M[k] = [[a.real, -a.imag, b.real], [a.imag, a.real, b.imag]]
-        elif ok.any():
-            j = int(np.flatnonzero(ok)[0])
-            d = ref[j] - pts[k, j, :2]
-            M[k] = [[1, 0, d[0]], [0, 1, d[1]]]
-    good = np.all(np.isfinite(M.reshape(n, -1)), axis=1)
-    return M, good, n_ref
-
-
-def _apply(M: np.ndarray, u: np.ndarray, v: np.ndarray):
-    return M[:, 0, 0] * u + M[:, 0, 1] * v + M[:, 0, 2], M[:, 1, 0] * u + M[:, 1, 1] * v + M[:, 1, 2]
-
-
-def measure_video(path: Path, s: TrackSettings, plate_every: int = 10) -> tuple[pd.DataFrame, list, float]:
-    """Raw blob measurements of every frame (full-image pixels), the anchors per frame, and the frame rate."""
     info = video_info(path)
     if s.roi is not None:
         x, y, w, h = s.roi
@@ -217,12 +186,12 @@ def measure_video(path: Path, s: TrackSettings, plate_every: int = 10) -> tuple[
             raise BadInput(f"--roi {x},{y},{w},{h} does not fit inside the {info['width']}x{info['height']} video {path}")
     rows, anchors = [], []
     for k, (tau, bgr) in enumerate(iter_frames(path)):
-        blobs, _ = measure_frame(bgr, s, want_plates=(k % plate_every == 0))
-        rows.append((tau, *blobs.star, *blobs.arm, blobs.plate_dist, len(blobs.anchors)))
+        blobs, _ = measure_frame(bgr, s, want_plates=(tau < plates_until_s or k % plate_every == 0))
+        rows.append((tau, *blobs.star, *blobs.arm, blobs.hub_radius, blobs.plate_dist, len(blobs.anchors)))
         anchors.append(blobs.anchors)
     if not rows:
         raise BadInput(f"{path}: the video has no frames")
-    df = pd.DataFrame(rows, columns=["tau", "star_u", "star_v", "star_area", "arm_u", "arm_v", "arm_area", "plate_dist", "n_anchors"])
+    df = pd.DataFrame(rows, columns=["tau", "star_u", "star_v", "star_area", "arm_u", "arm_v", "arm_area", "hub_radius", "plate_dist", "n_anchors"])
     return df, anchors, info["fps"]
 
 
@@ -233,7 +202,8 @@ def track(
     nominal_L2_over_L1: float = 0.80 / 0.73,
 ) -> TrackResult:
     """Video -> theta1/theta2 per frame. ``t0_video_s``: video time when plate 4 leaves (t = 0)."""
-    df, anchors, fps = measure_video(path, s)
+    rest_until = t0_video_s - 0.02  # the star hangs at rest, all plates on, until plate 4 leaves at t = 0
+    df, anchors, fps = measure_video(path, s, plates_until_s=rest_until)
     n = len(df)
     reason = np.array([""] * n, dtype=object)
 
@@ -242,12 +212,15 @@ def track(
         reason[new] = why
 
     win = outliers.frames(s.area_window_s, fps, 5)
-    M, cam_ok, n_anchor = _camera_motion(anchors, win, s.area_tolerance)
-    if n_anchor == 0:
-        raise BadInput(f"{path}: no anchor blob found in any frame, so camera shake cannot be removed; adjust --hsv-anchor (now {s.anchor.as_text()}) or --roi, and check with --preview")
+    M, cam_ok, refs = anchor_match.camera_motion(anchors, win, s.area_tolerance)
+    if not refs:
+        raise BadInput(
+            f"{path}: no anchor blob found at one place in at least half of the frames, so camera shake cannot be removed; "
+            f"adjust --hsv-anchor (now {s.anchor.as_text()}) or --roi, and check with --preview"
+        )
     flag(~cam_ok, "anchor_missing")
-    su, sv = _apply(M, df.star_u.to_numpy(), df.star_v.to_numpy())
-    au, av_ = _apply(M, df.arm_u.to_numpy(), df.arm_v.to_numpy())
+    su, sv = anchor_match.apply(M, df.star_u.to_numpy(), df.star_v.to_numpy())
+    au, av_ = anchor_match.apply(M, df.arm_u.to_numpy(), df.arm_v.to_numpy())
     flag(~np.isfinite(df.star_u.to_numpy()), "star_missing")
     flag(~np.isfinite(df.arm_u.to_numpy()), "arm_missing")
 
@@ -260,13 +233,14 @@ def track(
     # Geometry from the frames that passed so far.
     tau = df.tau.to_numpy()
     good = reason == ""
-    rest = good & (tau < t0_video_s - 0.02)
-    plate_d = df.plate_dist.to_numpy()
-    L1_px = float(np.nanmedian(plate_d)) if np.isfinite(plate_d).any() else None
-    L2_prior = L1_px * nominal_L2_over_L1 if L1_px else None
-    circle, method = geo.find_pivot(su[good], sv[good], su[rest], sv[rest], L2_prior)
+    rest = good & (tau < rest_until)
+    ring = geo.plate_ring(df.plate_dist.to_numpy(), rest)
+    circle, method = geo.find_pivot(su[good], sv[good], su[rest], sv[rest], ring, nominal_L2_over_L1)
     roll = geo.camera_roll(circle.cx, circle.cy, su[rest], sv[rest]) if method == "circle fit" else 0.0
-    g = geo.Geometry(circle.cx, circle.cy, circle.r, L1_px, roll, circle.rms_px, circle.arc_rad, method)
+    hub_r = df.hub_radius.to_numpy()[rest]
+    g = geo.Geometry(circle.cx, circle.cy, circle.r, ring.L1_px if ring else None, roll, circle.rms_px, circle.arc_rad, method,
+                     circle.sigma_u, circle.sigma_v, ring.sigma_px if ring else None, ring.source if ring else None,
+                     float(np.median(hub_r)) if hub_r.size else None)
 
     th2_w = geo.theta2_from_star(g, su, sv)
     th1_w = geo.theta1_from_arm(g, su, sv, au, av_)
@@ -296,4 +270,4 @@ def track(
     counts = {k: int((reason == k).sum()) for k in sorted(set(reason) - {""})}
     counts["total"] = int((reason != "").sum())
     counts["frames"] = n
-    return TrackResult(out, g, float(fps), counts, float(t0_video_s))
+    return TrackResult(out, g, float(fps), counts, float(t0_video_s), refs)
