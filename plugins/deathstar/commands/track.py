@@ -170,6 +170,12 @@ def run_demo(folder: Path) -> int:
         err = f[col].to_numpy() - rv.truth[col].to_numpy()
         ok = np.isfinite(err)
         print(f"  {col}: RMS error vs rendered truth {math.sqrt(float(np.mean(err[ok] ** 2))):.4f} rad over {ok.sum()} frames")
+    clear = rv.in_view() & (rv.truth.t >= 0).to_numpy()
+    kept = np.isfinite(f.theta1.to_numpy()) & np.isfinite(f.theta2.to_numpy())
+    print(f"  frames kept where the target is in view (t >= 0): {kept[clear].mean():.1%} of {int(clear.sum())}")
+    g = out.result.geometry
+    print(f"  pivot: {math.hypot(g.pivot_u - rv.pivot_px[0], g.pivot_v - rv.pivot_px[1]):.2f} px from the rendered pivot "
+          f"(stated 1-sigma {g.pivot_sigma_u:.2f}, {g.pivot_sigma_v:.2f} px)")
     found = np.array([s.t for s in out.shots.shots])
     if found.size == rv.shot_times_video_s.size:
         print(f"  shot times: max error {np.abs(found - rv.shot_times_video_s).max() * 1e3:.1f} ms")

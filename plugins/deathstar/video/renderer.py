@@ -66,6 +66,12 @@ class RenderedVideo:
     px_per_m: float
     pivot_px: tuple[float, float]
 
+    def in_view(self, min_visible: float = 0.9) -> np.ndarray:
+        """Frames where the target is not occluded: star and coloured arm, and at least one anchor, >= min_visible in view."""
+        t = self.truth
+        anchor = (t.anchor0_visible >= min_visible) | (t.anchor1_visible >= min_visible)
+        return ((t.star_visible >= min_visible) & (t.arm_visible >= min_visible) & anchor).to_numpy()
+
 
 # ---------------------------------------------------------------------------
 # Occluders
