@@ -218,6 +218,11 @@ class SensorEvent:
     event's time on the session clock (for a hit: its estimated occurrence,
     latency-compensated), ``t_device_ns`` the device's own timestamp when it
     has one, ``t_arrival_ns`` when the host received it.
+
+    ``topic``: an event that has a topic of its own in the log's contract
+    (``/lsl/<stream>``: ``motorlab.logging.schemas``) is logged there as
+    ``data`` plus ``t_ns``, ``t_arrival_ns`` and ``trial_index`` at the top
+    level, instead of on ``/sensor/<name>/<kind>``.
     """
 
     kind: str
@@ -225,6 +230,7 @@ class SensorEvent:
     data: dict[str, Any] = field(default_factory=dict)
     t_device_ns: int | None = None
     t_arrival_ns: int | None = None
+    topic: str | None = None
 
 
 @dataclass

@@ -152,3 +152,41 @@ class ScriptedHitSensor(Sensor):
                 continue
             s = live[0]
             self._emit(SensorEvent("hit", t0 + int(t_shot * 1e9), {"x": s.x, "y": s.y, "aimed_at": s.id}, t_arrival_ns=now))
+
+
+def relabel_log(src: str, dst: str, participant: str, part: int | None = None) -> None:
+    """Copy a complete session log as if another participant had produced it (metadata and every
+    message's ``participant`` field), optionally as another ``part`` of its session, for
+    pooled-analysis tests and benchmarks of many sessions."""
+    import json as _json
+
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    with open(src, "rb") as fh, open(dst, "wb") as out:
+        reader = make_reader(fh)
+        writer = Writer(out, compression=CompressionType.ZSTD)
+        writer.start(profile="", library="motorlab")
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.id not in channel_ids:
+                if schema.id not in schema_ids:
+                    schema_ids[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+                channel_ids[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, schema_ids[schema.id])
+            data = message.data
+            if b'"participant"' in data:
+                msg = _json.loads(data)
+                msg["participant"] = participant
+                data = _json.dumps(msg, separators=(",", ":")).encode()
+            writer.add_message(channel_ids[channel.id], message.log_time, data, message.publish_time, message.sequence)
+        for record in reader.iter_metadata():
+            meta = dict(record.metadata)
+            if record.name == "session":
+                meta["participant"] = participant
+                if part is not None:
+                    meta["part"] = str(part)
+            writer.add_metadata(record.name, meta)
+        for att in reader.iter_attachments():
+            writer.add_attachment(att.create_time, att.log_time, att.name, att.media_type, att.data)
+        writer.finish()

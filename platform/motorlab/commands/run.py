@@ -166,6 +166,10 @@ def run(args) -> int:
             frame_rate_hz=float(disp.fps),
             calibration=calibration,
             realtime=not args.no_realtime,
+            session=args.session,
+            scene=protocol.scene.model_dump(),
+            lsl_markers=bool(protocol.lsl.markers),
+            lsl_wait_s=float(protocol.lsl.wait_for_recorder_s),
         )
         err.print(f"[bold]{pid}[/]: {len(trials) - len(finished)} trials, about {plan.estimated_duration_s():.0f} s at most, log {path}")
         with bar:

@@ -171,9 +171,23 @@ FOXGLOVE_LOG = {
     "required": ["timestamp", "level", "message", "name", "file", "line"],
 }
 
+LSL_SAMPLE = _schema(
+    "motorlab.LslSample",
+    "One sample of a recorded Lab Streaming Layer stream (shared/spec/lsl.md).",
+    {
+        "lsl_timestamp": {**_NUM, "description": "the sample's LSL time stamp as received (sender's clock), s"},
+        "t_ns": {**_INT, "description": "the same instant on the session clock, through LSL's time_correction"},
+        "values": {"type": "array", "items": {"type": ["number", "string"]}, "description": "the sample"},
+        "time_correction_s": {**_NUM, "description": "the correction applied (sender clock -> this host's LSL clock)"},
+        "t_arrival_ns": {**_INT, "description": "session ns when the sample was pulled"},
+        "trial_index": _OPT_INT,
+    },
+    ["lsl_timestamp", "t_ns", "values"],
+)
+
 # schema name -> schema
 SCHEMAS: dict[str, dict[str, Any]] = {
-    s["title"]: s for s in (SESSION, TRIAL_EVENT, TARGET_STATE, TARGET_SHAPES, HIT, SENSOR_EVENT, FRAME_TIMING, FOXGLOVE_LOG)
+    s["title"]: s for s in (SESSION, TRIAL_EVENT, TARGET_STATE, TARGET_SHAPES, HIT, SENSOR_EVENT, FRAME_TIMING, FOXGLOVE_LOG, LSL_SAMPLE)
 }
 SCHEMAS.update(foxglove.schemas())  # the official text, unchanged (motorlab.logging.foxglove)
 
@@ -195,6 +209,9 @@ TOPICS: dict[str, str] = {
     "/log": "foxglove.Log",
 }
 SENSOR_TOPIC_PREFIX = "/sensor/"
+LSL_TOPIC_PREFIX = "/lsl/"  # /lsl/<stream name>[/<source id>]
+# The projected scene as Foxglove draws it (motorlab.scheduler.scene): the image and what is drawn over it.
+SCENE_TOPICS = {"/scene/image": "foxglove.CompressedImage", "/scene/annotations": "foxglove.ImageAnnotations"}
 
 
 def sensor_topic(sensor: str, kind: str) -> str:
@@ -207,7 +224,18 @@ def schema_name_for(topic: str) -> str:
         return TOPICS[topic]
     if topic.startswith(SENSOR_TOPIC_PREFIX) and topic.count("/") == 3:
         return FOXGLOVE_SENSOR_KINDS.get(topic.rsplit("/", 1)[1], "motorlab.SensorEvent")
-    raise KeyError(f"unknown log topic {topic!r}; valid: {', '.join(TOPICS)} or /sensor/<name>/<kind>")
+    if topic.startswith(LSL_TOPIC_PREFIX) and topic.count("/") in (2, 3) and not topic.endswith("/"):
+        return "motorlab.LslSample"
+    if topic in SCENE_TOPICS:
+        return SCENE_TOPICS[topic]
+    raise KeyError(f"unknown log topic {topic!r}; valid: {', '.join(TOPICS)}, {', '.join(SCENE_TOPICS)}, "
+                   "/sensor/<name>/<kind> or /lsl/<stream>[/<source id>]")
+
+
+def lsl_topic(stream_name: str, source_id: str | None = None) -> str:
+    """Topic of a recorded LSL stream; with ``source_id`` when two streams share the name."""
+    clean = lambda s: "".join(c if c.isalnum() or c in "-_." else "_" for c in s) or "_"  # noqa: E731
+    return LSL_TOPIC_PREFIX + clean(stream_name) + (f"/{clean(source_id)}" if source_id else "")
 
 
 # Metadata record names and attachment name (see docs/ARCHITECTURE.md).

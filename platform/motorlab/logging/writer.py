@@ -147,6 +147,7 @@ class SessionLog:
         self._seq = 0
         self.message_count = 0
         self._threaded = threaded
+        self._taps: tuple = ()
         self._lock = threading.Lock()  # guards the sink in unthreaded mode against sensor-thread writes
         self._queue: queue.SimpleQueue | None = None
         self._thread: threading.Thread | None = None
@@ -157,8 +158,22 @@ class SessionLog:
             self._thread.start()
 
     # -- writing -------------------------------------------------------------
+    def add_tap(self, tap: Any) -> None:
+        """Also hand every message to ``tap(topic, msg, log_time_ns)``, in the writing thread.
+
+        For live consumers of what is logged (the LSL marker outlet, the scene's hit marks),
+        so they see exactly the logged events without each caller telling them. A tap must be
+        quick and must not raise; it must not modify ``msg``.
+        """
+        self._taps = (*self._taps, tap)
+
+    def remove_tap(self, tap: Any) -> None:
+        self._taps = tuple(t for t in self._taps if t is not tap)
+
     def write(self, topic: str, msg: dict[str, Any], log_time_ns: int) -> None:
         self.message_count += 1
+        for tap in self._taps:
+            tap(topic, msg, log_time_ns)
         if self._queue is not None:
             self._raise_pending()
             self._queue.put(("m", topic, msg, int(log_time_ns)))

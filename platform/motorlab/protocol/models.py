@@ -39,6 +39,21 @@ class Display(_Model):
     display_index: int = Field(0, ge=0, le=16)
 
 
+class SceneLog(_Model):
+    """What the log keeps of the projected scene for Foxglove (motorlab.scheduler.scene)."""
+
+    image_hz: float = Field(5.0, ge=0, le=60)  # 0: no images, annotations only
+    image_width: int = Field(640, ge=16, le=16384)
+    jpeg_quality: int = Field(75, ge=10, le=100)
+
+
+class Lsl(_Model):
+    """Lab Streaming Layer: the marker outlet of the platform's events (shared/spec/lsl.md)."""
+
+    markers: bool = False
+    wait_for_recorder_s: float = Field(0.0, ge=0, le=600)  # before the session starts, wait this long for a recorder
+
+
 class TargetSpec(_Model):
     plugin: Name
     params: dict[str, Any] = Field(default_factory=dict)
@@ -130,6 +145,8 @@ class Protocol(_Model):
     seed: int = Field(ge=0, le=2**63 - 1)
     output: Annotated[str, StringConstraints(min_length=1, max_length=500)] = DEFAULT_OUTPUT
     display: Display = Field(default_factory=Display)
+    scene: SceneLog = Field(default_factory=SceneLog)
+    lsl: Lsl = Field(default_factory=Lsl)
     target: TargetSpec
     sensors: Annotated[list[SensorSpec], Field(min_length=1, max_length=16)]
     participants: Participants

@@ -59,12 +59,15 @@ class Rig:
         self.dropped = 0
         self.last_flip_ns: int | None = None  # the newest frame on screen (the hit rule's "already shown")
         self.key_presses = 0  # keys other than Escape, for screens that wait for a key
+        self.scene: Any = None  # a motorlab.scheduler.scene.SceneRecorder when the scene is logged
 
     def frame(self, prepare: Callable[[int], None], trial_index: int | None) -> int:
         """Run one frame; ``prepare(deadline_ns)`` simulates and draws it. Returns the flip time."""
         deadline = self.pacer.next_deadline()
         a = self.clock.now_ns()
         prepare(deadline)
+        if self.scene is not None:
+            self._log_scene(deadline, trial_index)
         work = self.clock.now_ns() - a
         self.pacer.wait(deadline)
         t_flip = self.display.flip(self.clock)
@@ -77,6 +80,13 @@ class Rig:
         self.log.tick()
         self._check_operator()
         return t_flip
+
+    def _log_scene(self, deadline: int, trial_index: int | None) -> None:
+        """The frame just drawn, with what is hittable on it (as sensors see it), for Foxglove."""
+        view = self.view
+        t_trial = max(0.0, (deadline - view.t0_ns) / 1e9) if view.phase == "motion" and view.t0_ns is not None else None
+        shapes = view(t_trial)
+        self.scene.frame(self.display.surface, deadline, shapes, trial_index, t_trial)
 
     def _check_operator(self) -> None:
         import pygame

@@ -89,6 +89,14 @@ class SensorHub:
                 if ev.kind in FOXGLOVE_SENSOR_KINDS:  # already a Foxglove message (audit images, overlays)
                     self.log.write(sensor_topic(e.name, ev.kind), ev.data, log_ns)
                     continue
+                if ev.topic is not None:  # a topic of its own (/lsl/...), the event's data flat
+                    self._write_own_topic(ev, log_ns)
+                    out.append((e.name, ev))
+                    continue
+                if ev.kind == "health":  # also a readable line on /log: it is what an operator must see
+                    wall = (self.clock.wall_time_of_zero_ns if self.clock is not None else 0) + log_ns
+                    self.log.log_line("warning", f"sensor {e.name!r} {ev.data.get('status', 'health')}: {ev.data.get('message', ev.data)}",
+                                      log_ns, wall, name=f"sensor.{e.name}")
                 self.log.write(
                     sensor_topic(e.name, ev.kind),
                     {
@@ -106,6 +114,12 @@ class SensorHub:
                     self.latency.add_truth(ev.data)
                 out.append((e.name, ev))
         return out
+
+    def _write_own_topic(self, ev: SensorEvent, log_ns: int) -> None:
+        msg = {**ev.data, "t_ns": int(ev.t_ns), "trial_index": self.trial_index}
+        if ev.t_arrival_ns is not None:
+            msg["t_arrival_ns"] = int(ev.t_arrival_ns)
+        self.log.write(str(ev.topic), msg, log_ns)
 
     def begin_trial(self, trial_index: int, t0_ns: int) -> None:
         for e in self.entries:

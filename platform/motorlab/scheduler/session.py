@@ -60,6 +60,10 @@ class SessionConfig:
     headless_screen_s: float = 0.5  # a screen waits this long when no one can press a key
     threaded_log: bool = False
     realtime: bool = True  # ask for SCHED_FIFO for the frame loop (best effort)
+    session: int = 1  # session number of a multi-session study (`platform run --session N`)
+    scene: dict[str, Any] | None = field(default_factory=dict)  # SceneRecorder options (protocol `scene:`); None: no scene
+    lsl_markers: bool = False  # publish events as an LSL marker stream (protocol `lsl: {markers: true}`)
+    lsl_wait_s: float = 0.0  # wait this long for a recorder to connect to the marker stream before the session starts
 
 
 def context_for(ctx: SensorContext, sensor: str, calibration: dict[str, Any] | None) -> SensorContext:
@@ -159,12 +163,21 @@ class SessionRunner:
         results: list[TrialResult] = []
         status = "error"
         rig = None
+        scene = markers = None
         try:
+            if cfg.lsl_markers:
+                from ..lsl.markers import MarkerOutlet
+
+                markers = MarkerOutlet(cfg.study, clock, log)  # taps the log: it publishes what is logged from here on
+                if cfg.lsl_wait_s > 0 and not markers.wait_for_recorder(cfg.lsl_wait_s):
+                    log.log_line("warning", f"no LSL recorder connected to the marker stream within {cfg.lsl_wait_s:g} s; "
+                                 "publishing anyway", clock.now_ns(), clock.wall_time_of_zero_ns + clock.now_ns(), name="motorlab.lsl")
             log.metadata(
                 schemas.METADATA_SESSION,
                 {
                     "study": cfg.study,
                     "participant": cfg.participant,
+                    "session": str(cfg.session),
                     "part": str(cfg.part),
                     "earlier_parts": cfg.earlier_parts,
                     "seeds": {"session": cfg.seed},
@@ -208,6 +221,10 @@ class SessionRunner:
             log.checkpoint()
             pacer = FramePacer(clock, cfg.frame_rate_hz)
             rig = Rig(clock, display, pacer, log, hub, view)
+            if cfg.scene is not None:
+                from .scene import SceneRecorder
+
+                rig.scene = scene = SceneRecorder(log, cfg.projector_size, **cfg.scene)
             self._warm_up(rig, trials)
             hub.start()
             rig.log_line("info", "frame loop priority: " + prio)
@@ -234,8 +251,12 @@ class SessionRunner:
                 drop_realtime_priority()
             hub.stop()
             try:
+                if scene is not None:
+                    scene.close()
                 log.write("/session", {"event": "end", "study": cfg.study, "participant": cfg.participant, "part": cfg.part, "reason": status}, clock.now_ns())
             finally:
+                if markers is not None:
+                    markers.close()
                 log.close()
                 if display is not None:
                     display.close()
