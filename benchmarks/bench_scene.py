@@ -50,11 +50,44 @@ def run(protocol: dict, folder: Path) -> dict:
     return totals
 
 
+def frame_loop_cost(frames: int = 600) -> None:
+    """Main-thread time of SceneRecorder.frame() per frame (the worker's JPEG work excluded), vs the 60 Hz budget."""
+    import time
+
+    import pygame
+
+    from motorlab.api import Shape
+    from motorlab.logging import SessionLog
+    from motorlab.scheduler.scene import SceneRecorder
+
+    pygame.init()
+    surface = pygame.Surface((1280, 720))
+    shapes = [Shape(f"plate{i}", 400 + 60 * i, 300, 30) for i in range(1, 6)] + [Shape("activator", 1100, 560, 40, False)]
+    with tempfile.TemporaryDirectory() as tmp:
+        log = SessionLog(Path(tmp) / "scene.mcap")
+        scene = SceneRecorder(log, (1280, 720))
+        costs = []
+        for k in range(frames):
+            pygame.draw.circle(surface, (255, 255, 255), (400 + k % 300, 300), 30)
+            a = time.perf_counter_ns()
+            scene.frame(surface, k * 16_666_667, shapes, 0, k / 60)
+            costs.append(time.perf_counter_ns() - a)
+            time.sleep(0.002)
+        scene.close()
+        log.close()
+    costs.sort()
+    mean = sum(costs) / len(costs) / 1e6
+    print(f"scene work in the frame loop: mean {mean:.3f} ms, p99 {costs[int(0.99 * len(costs))] / 1e6:.3f} ms, "
+          f"max {costs[-1] / 1e6:.3f} ms a frame = {100 * mean / 16.667:.2f} % of the 60 Hz frame budget; "
+          f"{scene.images_logged} images encoded off the loop")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--participants", type=int, default=1)
     ap.add_argument("--repeat", type=int, default=1)
     args = ap.parse_args()
+    frame_loop_cost()
     base = yaml.safe_load((REPO / "protocols" / "pilot.yaml").read_text())
     base["participants"] = {"count": args.participants, "prefix": "P"}
     variants = {"scene images on (5 Hz)": {}, "images off (annotations only)": {"image_hz": 0}}

@@ -23,6 +23,13 @@ sensors:
     settings:
       source: "0"       # camera device index as text ("0" = /dev/video0), or a video file
     calibration: calibration/camera.json
+  # Record a Lab Streaming Layer stream (EMG, eye tracker, mocap) on the session clock
+  # (docs/lsl.md); uncomment when one is sending:
+  # - plugin: lsl_inlet
+  #   settings: {name: EMG, resolve_timeout_s: 5}
+
+# Publish the session's events as LSL markers for LabRecorder (off by default; docs/lsl.md):
+# lsl: {markers: true, wait_for_recorder_s: 10}
 
 participants:
   ids: [P01, P02, P03, P04]
