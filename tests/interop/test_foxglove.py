@@ -33,7 +33,8 @@ def test_every_foxglove_typed_message_is_valid_against_the_official_schema(inter
         (name,) = names
         if name.startswith("foxglove."):
             typed[topic] = name
-    assert typed == {"/log": "foxglove.Log", "/scene/image": "foxglove.CompressedImage", "/scene/annotations": "foxglove.ImageAnnotations"}
+    want = {"/log": "foxglove.Log", "/scene/image": "foxglove.CompressedImage", "/scene/annotations": "foxglove.ImageAnnotations"}
+    assert typed.items() >= want.items()  # and any a sensor logs (camera audit images), all checked below
     for topic, name in typed.items():
         official, ours = _official(name), jsonschema.Draft7Validator(SCHEMAS[name])
         for _, _, msg in interop_messages[topic]:
