@@ -17,6 +17,7 @@ from motorlab.logging.schemas import SCHEMAS
 
 REPO = Path(__file__).resolve().parents[2]
 OFFICIAL = REPO / "tests" / "data" / "foxglove_schemas"
+assert OFFICIAL.is_dir(), f"{OFFICIAL} is missing: the official schemas ship in tests/data"
 
 
 def _official(name: str) -> jsonschema.Draft7Validator:
