@@ -20,6 +20,9 @@ target:
 sensors:
   - plugin: simulated_rig
     settings: {}        # the simulated rig's defaults (synthetic shooter + camera)
+    # At start the rig calibrates from a ChArUco board its camera photographs and
+    # measures its latency with `platform selftest`'s flash round trip; to use a
+    # stored self-test instead:  settings: {latency_file: latency.json}
 
 participants:
   count: 2

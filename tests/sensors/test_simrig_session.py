@@ -188,3 +188,16 @@ def test_a_camera_thread_failure_shows_in_health_and_status(monkeypatch):
         sensor.stop()
     assert not health.ok and "synthetic failure" in health.reason
     assert any(e.kind == "status" and e.data.get("status") == "error" for e in events)
+
+
+def test_latency_comes_from_the_selftest_file_the_protocol_names(tmp_path):
+    path = tmp_path / "latency.json"
+    path.write_text('{"latency_s": 0.123, "round_trip_s": 0.1, "n": 30, "method": "median of 30 flashes"}')
+    rig = RigSession({"latency_file": str(path)}, None, seed=1)
+    assert rig.latency_s == 0.123 and rig.camera.pipeline.latch.config.latency_s == 0.123
+    assert rig.describe()["latency"]["source"] == f"file {path}"
+    path.write_text('{"latency_s": "fast"}')
+    with pytest.raises(BadInput, match="latency_file.*latency_s"):
+        RigSession({"latency_file": str(path)}, None, seed=1)
+    with pytest.raises(BadInput, match="latency_file.*not found"):
+        RigSession({"latency_file": str(tmp_path / "none.json")}, None, seed=1)
