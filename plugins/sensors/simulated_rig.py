@@ -51,8 +51,10 @@ class SimulatedRigSensor(Sensor):
             raise BadInput(
                 f"sensor simulated_rig: exposure_s={merged['exposure_s']} exceeds the frame period "
                 f"1/camera_fps = {1.0 / merged['camera_fps']:.4f} s; valid: exposure_s <= 1/camera_fps")
+        self.stop()
         self._settings = merged
         self._ctx = context
+        self._rig = None  # a new configuration is a new rig: calibrated and timed afresh at start()
 
     def start(self) -> None:
         if self._ctx is None or self._settings is None:
@@ -60,8 +62,10 @@ class SimulatedRigSensor(Sensor):
         self.stop()
         ctx = self._ctx
         now = ctx.clock.now_ns()
+        # A restart (after a stall) keeps the session's calibration and latency: no second second-long
+        # measurement on the display thread between trials.
         self._rig = RigSession(self._settings, ctx.target_view, projector_size=tuple(ctx.projector_size),
-                               seed=int(ctx.seed), t_start_ns=now)
+                               seed=int(ctx.seed), t_start_ns=now, earlier=self._rig)
         self._rig.emit(SensorEvent("status", now, self._rig.describe(), t_arrival_ns=now))
         self._error = ""
         self._stop.clear()

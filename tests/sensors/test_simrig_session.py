@@ -201,3 +201,26 @@ def test_latency_comes_from_the_selftest_file_the_protocol_names(tmp_path):
         RigSession({"latency_file": str(path)}, None, seed=1)
     with pytest.raises(BadInput, match="latency_file.*not found"):
         RigSession({"latency_file": str(tmp_path / "none.json")}, None, seed=1)
+
+
+def test_a_restart_keeps_the_sessions_calibration_and_latency():
+    ctx = SensorContext(clock=SessionClock(), target_view=lambda t=None: [])
+    sensor = SimulatedRigSensor()
+    sensor.configure({}, ctx)
+    sensor.start()
+    try:
+        first = sensor._rig
+        sensor.stop()
+        sensor.start()  # what the host does after a stall
+        second = sensor._rig
+    finally:
+        sensor.stop()
+    assert second is not first
+    assert second.latency is first.latency and second.camera.calibration is first.camera.calibration
+    assert second.camera.pipeline.mapping is first.camera.calibration.mapping
+    sensor.configure({"camera_delay_s": 0.05}, ctx)  # reconfigured: a new rig, measured afresh
+    sensor.start()
+    try:
+        assert sensor._rig.latency["latency_s"] < first.latency["latency_s"] - 0.02
+    finally:
+        sensor.stop()

@@ -69,7 +69,8 @@ class RigStats:
 class CameraRig:
     def __init__(self, camera: CameraConfig, view: ViewGeometry, seed, t0_s: float,
                  latency_s: float, device_clock_offset_s: float = 1000.0,
-                 detector_config: dict | None = None, keep_images: bool = False, refine: bool = True):
+                 detector_config: dict | None = None, keep_images: bool = False, refine: bool = True,
+                 calibration=None):
         root = np.random.SeedSequence(seed)
         clock_seed, render_seed = root.spawn(2)
         self.camera_config = camera
@@ -83,7 +84,8 @@ class CameraRig:
             import sensors.tracking  # noqa: F401
         # The real path: the board shown and photographed before the first frame, a fitted
         # mapping (and the projection mask it implies), never the view's exact homography.
-        self.calibration = calibrate_geometry(self.camera, camera, view, t0_s - 1.0)
+        # (``calibration``: the same camera's fit from earlier in the session, after a restart.)
+        self.calibration = calibration or calibrate_geometry(self.camera, camera, view, t0_s - 1.0)
         self.pipeline = LaserPipeline(config=detector_config, homography=self.calibration.mapping,
                                       latency_s=latency_s, refine=refine)
         self.device_clock_offset_s = device_clock_offset_s  # the camera's own clock started earlier

@@ -120,17 +120,21 @@ class RigSession:
     """Shooter + camera + detection + event queue; see the module docstring."""
 
     def __init__(self, settings: dict[str, Any], target_view: Callable[[float], list[Shape]] | None,
-                 projector_size: tuple[int, int] = (1280, 720), seed: int = 0, t_start_ns: int = 0):
+                 projector_size: tuple[int, int] = (1280, 720), seed: int = 0, t_start_ns: int = 0,
+                 earlier: "RigSession | None" = None):
+        """``earlier``: this session's rig before a restart (a stalled sensor); its
+        calibration and latency are kept, as a lab keeps its rig's files."""
         s = {**settings_defaults(), **settings}
         self.settings = s
         self.shooter_config, self.camera_config, self.view, self.display_lag_s = build_configs(s, projector_size)
         self.seed = (int(seed), int(s["seed_offset"]))
-        self.latency = rig_latency(s, self.camera_config, self.display_lag_s, [*self.seed, 3])
+        self.latency = earlier.latency if earlier else rig_latency(s, self.camera_config, self.display_lag_s, [*self.seed, 3])
         self.latency_s = float(self.latency["latency_s"])
         self.target_view = target_view
         pw, ph = projector_size
         self.shooter = SyntheticShooter(self.shooter_config, self._seed("idle", 0), rest_aim=(pw / 2, ph * 0.85))
-        self.camera = CameraRig(self.camera_config, self.view, self._seed("camera", 0), t_start_ns / NS, self.latency_s)
+        self.camera = CameraRig(self.camera_config, self.view, self._seed("camera", 0), t_start_ns / NS, self.latency_s,
+                                calibration=earlier.camera.calibration if earlier else None)
         self._events: collections.deque[SensorEvent] = collections.deque()
         self._lock = threading.Lock()
         self.audit = AuditTrail(self.emit) if s["audit"] else None
