@@ -16,8 +16,11 @@ has arrived (or at ``flush``), it emits
   with the detector's reason.
 
 While a trial runs, every rejected candidate not already in a hit's window
-is reported (``rejected`` events, with its reason), with a crop when the
-image budget (``reject_bytes_per_s``) allows. The host logs camera_image and
+is reported (``rejected`` events, with its reason), with a crop while the
+budget ``reject_bytes_per_s`` (lists and images) allows; over it, a frame's
+candidates are counted by reason instead. A frame lists at most
+``max_listed`` candidates in full (nearest the hit first), the rest counted
+by reason, so a crowded room cannot blow the ~100 kB per hit. The host logs camera_image and
 camera_annotations as Foxglove messages (motorlab.logging.schemas).
 
 A candidate's reason comes from the detector (``Detections.rejected``: items
@@ -29,6 +32,7 @@ status and reason.
 from __future__ import annotations
 
 import collections
+import json
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -49,7 +53,8 @@ class AuditConfig:
     frames_after: int = 2  # ... and after it
     crop_px: int = 128  # side of the square crop, camera px
     jpeg_quality: int = 90
-    reject_bytes_per_s: float = 30_000.0  # image budget for rejected candidates away from hits
+    reject_bytes_per_s: float = 30_000.0  # budget (lists + images) for rejected candidates away from hits
+    max_listed: int = 10  # candidates listed in full per frame (nearest first); the rest counted by reason
     frame_id: str = "camera"
 
 
@@ -154,14 +159,25 @@ class AuditTrail:
                     "x_cam": float(xc), "y_cam": float(yc), "x": float(hit.x), "y": float(hit.y)},
             "window_s": cfg.window_s,
             "images": images,
-            "frames": [self._frame_entry(s) for s in window],
+            "frames": [self._frame_entry(s, (xc, yc)) for s in window],
         }
         self._send(SensorEvent("audit", int(hit.t_onset_ns), data, t_device_ns=hit.t_device_ns,
                                t_arrival_ns=int(hit.t_arrival_ns)))
 
-    def _frame_entry(self, s: _Seen) -> dict[str, Any]:
-        e = {"frame_index": int(s.frame.index), "t_ns": int(s.t_mid_ns), "status": s.status,
-             "candidates": s.spots + s.rejected}
+    def _frame_entry(self, s: _Seen, near: tuple[float, float] | None = None, limit: int | None = None) -> dict[str, Any]:
+        """A frame's candidates: the ``limit`` (default ``max_listed``) nearest ``near`` in
+        full, every other one counted by reason (a crowded frame must not blow the budget)."""
+        limit = self.config.max_listed if limit is None else limit
+        cands = s.spots + s.rejected
+        if near is not None:
+            cands = sorted(cands, key=lambda c: (c["x"] - near[0]) ** 2 + (c["y"] - near[1]) ** 2)
+        e = {"frame_index": int(s.frame.index), "t_ns": int(s.t_mid_ns), "status": s.status, "candidates": cands[:limit]}
+        if len(cands) > limit:
+            more: dict[str, int] = {}
+            for c in cands[limit:]:
+                key = c.get("reason", "accepted")
+                more[key] = more.get(key, 0) + 1
+            e["more_by_reason"] = more
         if s.reason:
             e["reason"] = s.reason
         return e
@@ -171,12 +187,15 @@ class AuditTrail:
         if s.frame.index in self._covered or any(s.t_mid_ns <= p.due_ns for p in self._pending):
             return  # listed (or to be listed) with a hit
         self._refill(s.t_mid_ns)
+        # Over budget, the frame's candidates are only counted by reason (every one is still reported).
+        entry = self._frame_entry(s, limit=self.config.max_listed if self._budget > 0 else 0)
         image = None
         if self._budget > 0:
             c = s.rejected[0]
             image = self._image(s, c["x"], c["y"], f"rejected: {c['reason']}")
-        self._send(SensorEvent("rejected", s.t_mid_ns, {**self._frame_entry(s), "image": image},
-                               t_device_ns=s.frame.t_device_ns, t_arrival_ns=s.frame.t_arrival_ns))
+            self._budget -= image["logged_bytes"]
+        self._budget -= self._send(SensorEvent("rejected", s.t_mid_ns, {**entry, "image": image},
+                                               t_device_ns=s.frame.t_device_ns, t_arrival_ns=s.frame.t_arrival_ns))
 
     def _refill(self, t_ns: int) -> None:
         cfg = self.config
@@ -204,24 +223,27 @@ class AuditTrail:
             return x - x0 + 0.5, y - y0 + 0.5
 
         circles, texts = [], [fg.text(t, 2, 10, f"{label}  frame {s.frame.index}  crop at ({x0}, {y0})", GREY, 8)]
-        for c in s.spots:
-            circles.append(fg.circle(t, *at(c["x"], c["y"]), 9.0, GREEN, 1.0))
-        for c in s.rejected:
-            circles.append(fg.circle(t, *at(c["x"], c["y"]), 9.0, RED, 1.0))
-            texts.append(fg.text(t, *at(c["x"] + 5, c["y"] - 5), c["reason"], RED, 7))
+        inside = [c for c in s.spots + s.rejected if x0 <= c["x"] < x0 + side and y0 <= c["y"] < y0 + side]
+        for c in inside[: cfg.max_listed]:
+            if c["accepted"]:
+                circles.append(fg.circle(t, *at(c["x"], c["y"]), 9.0, GREEN, 1.0))
+            else:
+                circles.append(fg.circle(t, *at(c["x"], c["y"]), 9.0, RED, 1.0))
+                texts.append(fg.text(t, *at(c["x"] + 5, c["y"] - 5), c["reason"], RED, 7))
         if hit_at is not None:
             circles.append(fg.circle(t, *at(*hit_at), 15.0, YELLOW, 2.0))
         if s.status != "ok":
             texts.append(fg.text(t, 2, side - 3, f"{s.status}: {s.reason}"[:80], RED, 7))
         ann = fg.image_annotations(circles=circles, texts=texts)
-        self._send(SensorEvent("camera_image", t, msg, t_device_ns=s.frame.t_device_ns, t_arrival_ns=s.frame.t_arrival_ns))
-        self._send(SensorEvent("camera_annotations", t, ann, t_device_ns=s.frame.t_device_ns, t_arrival_ns=s.frame.t_arrival_ns))
+        n = self._send(SensorEvent("camera_image", t, msg, t_device_ns=s.frame.t_device_ns, t_arrival_ns=s.frame.t_arrival_ns))
+        n += self._send(SensorEvent("camera_annotations", t, ann, t_device_ns=s.frame.t_device_ns, t_arrival_ns=s.frame.t_arrival_ns))
         self.images += 1
-        self._budget -= len(msg["data"])
-        return {"frame_index": int(s.frame.index), "timestamp_ns": int(t), "crop": [x0, y0, side, side], "jpeg_bytes": len(jpeg)}
+        return {"frame_index": int(s.frame.index), "timestamp_ns": int(t), "crop": [x0, y0, side, side],
+                "jpeg_bytes": len(jpeg), "logged_bytes": n}
 
-    def _send(self, ev: SensorEvent) -> None:
-        import json
-
-        self.bytes_emitted += len(json.dumps(ev.data, separators=(",", ":")))
+    def _send(self, ev: SensorEvent) -> int:
+        """Emit; returns the event's JSON size (for the budget)."""
+        n = len(json.dumps(ev.data, separators=(",", ":")))
+        self.bytes_emitted += n
         self._emit(ev)
+        return n

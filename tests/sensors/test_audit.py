@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import base64
+import json
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+import pytest
 
 from sensors.audit import AuditConfig, AuditTrail
 from sensors.detection import Detections
@@ -91,3 +93,28 @@ def test_rejections_outside_trials_are_not_reported_and_images_respect_the_budge
     assert 0 < with_image < len(rej)
     # one second's worth to start, 2 s of refill, and the last image may overshoot
     assert sum(sizes) <= 3000.0 * (1 + 2.0) + max(sizes)
+
+
+def test_a_crowded_frame_lists_the_nearest_candidates_and_counts_the_rest_within_the_hit_budget():
+    events = []
+    trail = AuditTrail(events.append)
+    rng = np.random.default_rng(5)
+    crowd = [Rejected(float(x), float(y), "local_change" if k % 2 else "too_large")
+             for k, (x, y) in enumerate(rng.uniform(0, 240, (60, 2)))]  # a person walking through the view
+    for k in range(40):
+        f = frame(k)
+        d = Detections([])
+        d.rejected = crowd
+        hits = [Hit(onset_index=5, t_onset_ns=exposure_midpoint_ns(f), x=1.0, y=1.0, n_frames=1, uncertainty_px=0.1,
+                    t_arrival_ns=f.t_arrival_ns, x_cam=100.0, y_cam=100.0)] if k == 5 else []
+        trail.observe(f, d, hits, in_trial=True)
+    (a,) = [e.data for e in events if e.kind == "audit"]
+    for fr in a["frames"]:
+        listed = [c for c in fr["candidates"] if not c["accepted"]]
+        assert len(listed) == 10 and sum(fr["more_by_reason"].values()) == 50
+        d_listed = max(np.hypot(c["x"] - 100, c["y"] - 100) for c in listed)
+        d_all = sorted(np.hypot(c.x - 100, c.y - 100) for c in crowd)
+        assert d_listed == pytest.approx(d_all[9])  # the 10 nearest the hit
+    hit_bytes = sum(len(json.dumps(e.data)) for e in events if e.kind in ("audit", "camera_image", "camera_annotations")
+                    and (e.kind == "audit" or e.t_ns in {i["timestamp_ns"] for i in a["images"]}))
+    assert hit_bytes <= 100_000
