@@ -183,7 +183,12 @@ def test_audit_frames_decode_and_line_up_with_their_hits(pilot):
     for a in audits:
         hit = hits[a["hit"]["t_ns"]]
         assert (a["hit"]["onset_frame"], a["hit"]["x_cam"], a["hit"]["y_cam"]) == (hit["onset_frame"], hit["x_cam"], hit["y_cam"])
-        assert [i["frame_index"] - hit["onset_frame"] for i in a["images"]] == [-2, -1, 0, 1, 2]
+        # the two frames delivered before the hit's first frame, that frame, and the two after (a dropped
+        # frame is skipped: the audit lists every delivered frame of the window)
+        delivered = [f["frame_index"] for f in a["frames"]]
+        onset = hit["onset_frame"]
+        expect = [k for k in delivered if k < onset][-2:] + [onset] + [k for k in delivered if k > onset][:2]
+        assert [i["frame_index"] for i in a["images"]] == expect and len(expect) == 5
         for ref in a["images"]:
             msg = images[ref["timestamp_ns"]]
             vi.validate(msg)
