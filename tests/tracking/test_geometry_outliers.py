@@ -65,13 +65,26 @@ def test_circle_fit_recovers_pivot_through_noise_and_outliers():
 def test_short_arc_falls_back_to_a_level_camera_and_the_plate_scale():
     ang = np.linspace(-1.62, -1.52, 200)  # a tenth of a radian: no usable curvature
     u, v = 160 + 70 * np.cos(ang), 50 - 70 * np.sin(ang)
-    rest_u, rest_v = np.array([160.0]), np.array([120.0])
+    rest = geo.RestPose(np.array([160.0]), np.array([120.0]), "plate ring centre at rest", geo.RING_BIAS_PX)
     ring = geo.PlateRing(L1_px=70.0 / 1.1, sigma_px=0.2, frames=10, source="test")
-    fit, method = geo.find_pivot(u, v, rest_u, rest_v, ring, L2_over_L1=1.1)
-    assert method.startswith("rest pose below the pivot")
+    fit, method = geo.find_pivot(u, v, rest, ring, L2_over_L1=1.1)
+    assert method.startswith("plate ring centre at rest, straight below the pivot")
     assert (fit.cx, fit.cy, fit.r) == pytest.approx((160.0, 50.0, 70.0), abs=1e-9)
-    # The vertical uncertainty carries the ring's, scaled to L2; both carry the hub centre's bias.
-    assert fit.sigma_v >= 0.2 * 1.1 and fit.sigma_u >= geo.HUB_BIAS_PX
+    # The vertical uncertainty carries the ring's, scaled to L2; both carry the rest centre's bias.
+    assert fit.sigma_v >= 0.2 * 1.1 and fit.sigma_u >= geo.RING_BIAS_PX
+
+
+def test_plate_ring_at_rest_gives_L1_and_flying_plates_later_do_not_lengthen_it():
+    n = 60
+    rest = np.arange(n) < 12
+    ring_r = np.where(rest, 62.0 + np.random.default_rng(4).normal(0, 0.2, n), np.nan)
+    plate_dist = np.where(rest, 62.0, np.linspace(70.0, 140.0, n))  # after rest: plates flying ever farther out
+    ring = geo.plate_ring(plate_dist, ring_r, rest)
+    assert ring.source.startswith("plate ring at rest") and abs(ring.L1_px - 62.0) < 0.2
+    assert ring.frames == 12 and geo.RING_BIAS_PX <= ring.sigma_px < 0.5
+    # Without a rest pose the median distance is all there is: it says so.
+    blind = geo.plate_ring(plate_dist, np.full(n, np.nan), np.zeros(n, bool))
+    assert blind.source.startswith("plates' distance from the hub") and blind.L1_px > 62.0 * 1.1
 
 
 def test_unwrap_survives_a_wild_sample_without_slipping_two_pi():

@@ -44,8 +44,8 @@ def test_frames_are_kept_where_the_target_is_in_view_even_with_one_anchor_under_
 def test_short_arc_pivot_from_the_plate_ring_and_rest_pose_within_3_px_and_its_stated_uncertainty(clip):
     rv, result = clip
     g = result.geometry
-    assert g.arc_rad < 0.6 and g.method.startswith("rest pose below the pivot")
-    assert g.L1_source.startswith("plates at rest")
+    assert g.arc_rad < 0.6 and g.method.startswith("plate ring centre at rest, straight below the pivot")
+    assert g.L1_source.startswith("plate ring at rest")
     assert abs(g.L1_px / (0.73 * rv.px_per_m) - 1) < 0.02
     du, dv = g.pivot_u - rv.pivot_px[0], g.pivot_v - rv.pivot_px[1]
     assert math.hypot(du, dv) <= 3.0

@@ -116,13 +116,14 @@ class Geometry:
 
 
 MIN_ARC_RAD = 0.6  # below this the free circle fit's radius is unreliable
-HUB_BIAS_PX = 0.5  # the hub centre's typical error on compressed video (tests/tracking: median 0.5 px at 240 fps, 0.8 at 24)
+HUB_BIAS_PX = 1.0  # the hub centre's own error at rest on compressed video (measured 0.1-1.4 px, 6 clips, 320x240)
+RING_BIAS_PX = 0.25  # the plate ring centre's (measured <= 0.12 px on the same clips)
 MIN_REST_FRAMES = 3  # frames of the rest pose needed to take the plate ring from it
 
 
 @dataclass(frozen=True)
 class PlateRing:
-    """The plates' distance from the hub (= L1 in pixels) and where it was measured."""
+    """The plates' distance from the star's centre (= L1 in pixels) and where it was measured."""
 
     L1_px: float
     sigma_px: float  # 1-sigma uncertainty of L1_px
@@ -130,43 +131,56 @@ class PlateRing:
     source: str
 
 
+@dataclass(frozen=True)
+class RestPose:
+    """Where the star's centre hangs at rest (shake removed), per rest frame, and how it was found."""
+
+    u: np.ndarray
+    v: np.ndarray
+    what: str  # "plate ring centre at rest" or "hub at rest"
+    bias_px: float  # that centre's own error, which averaging over frames does not remove
+
+
 def _robust_sigma(x: np.ndarray) -> float:
     return MAD_TO_SIGMA * float(np.median(np.abs(x - np.median(x)))) if x.size else math.nan
 
 
-def plate_ring(plate_dist: np.ndarray, rest: np.ndarray) -> PlateRing | None:
-    """L1 in pixels from the plates' distance to the hub, measured where all plates are on.
+def plate_ring(plate_dist: np.ndarray, ring_r: np.ndarray, rest: np.ndarray) -> PlateRing | None:
+    """L1 in pixels from the plate ring, measured where all plates are on.
 
     In the rest pose (before plate 4 leaves) the plates sit on their ring,
-    still, without smoke. Later frames mix in plates flying away (farther
-    out every frame) and fewer plates, so they are used only when the video
-    shows no rest pose. The uncertainty is the robust spread over frames
-    over the square root of their number.
+    still, without smoke: the radius of the circle through them is L1.
+    Later frames mix in plates flying away (farther out every frame) and
+    fewer plates, so only when the video shows no rest pose is L1 the
+    plates' median distance from the hub over every 10th frame. The
+    uncertainty is the robust spread over frames over the square root of
+    their number, plus the centroids' bias.
     """
-    d = np.asarray(plate_dist, dtype=float)
-    ok = np.isfinite(d)
-    source = "plates at rest (before plate 4 leaves)"
-    pick = ok & np.asarray(rest, bool)
-    if pick.sum() < MIN_REST_FRAMES:
-        pick, source = ok, "plates in every 10th frame (the video shows too little rest pose; flying plates may lengthen it)"
-    if not pick.any():
-        return None
-    x = d[pick]
-    # Spread over frames over sqrt(n), plus the plate and hub centroids' bias (half a pixel each) that averaging keeps.
-    sigma = math.hypot(max(_robust_sigma(x), 0.5) / math.sqrt(x.size), HUB_BIAS_PX * math.sqrt(2))
+    rest = np.asarray(rest, bool)
+    r = np.asarray(ring_r, dtype=float)
+    pick = rest & np.isfinite(r)
+    if pick.sum() >= MIN_REST_FRAMES:
+        x, source, bias = r[pick], "plate ring at rest (before plate 4 leaves)", RING_BIAS_PX
+    else:
+        d = np.asarray(plate_dist, dtype=float)
+        ok = np.isfinite(d)
+        if not ok.any():
+            return None
+        x, source, bias = d[ok], "plates' distance from the hub in every 10th frame (too little rest pose; flying plates may lengthen it)", HUB_BIAS_PX
+    sigma = math.hypot(max(_robust_sigma(x), 0.3) / math.sqrt(x.size), bias)
     return PlateRing(float(np.median(x)), float(sigma), int(x.size), source)
 
 
-def find_pivot(u: np.ndarray, v: np.ndarray, rest_u: np.ndarray, rest_v: np.ndarray, ring: PlateRing | None,
-               L2_over_L1: float) -> tuple[CircleFit, str]:
+def find_pivot(u: np.ndarray, v: np.ndarray, rest: RestPose, ring: PlateRing | None, L2_over_L1: float) -> tuple[CircleFit, str]:
     """Pivot circle from star centres (image pixels); on short arcs, from the target's known geometry.
 
     A free circle fit needs curvature: an arc of >= MIN_ARC_RAD whose radius
     agrees with the plate ring's scale. Otherwise the pivot is placed from
     what the target itself fixes: L2 = L1 (the plate ring, in pixels) x the
-    nominal L2/L1, and at rest the star hangs straight below the pivot (a
-    level camera). The reported uncertainty then covers the rest position's
-    spread and the ring's; a tilted camera adds L2 x tilt sideways.
+    nominal L2/L1, and at rest the star's centre hangs straight below the
+    pivot (a level camera). The reported uncertainty covers the rest
+    position's spread and bias and the ring's; a tilted camera adds
+    L2 x tilt sideways, which nothing here can see.
     """
     L2_prior = ring.L1_px * L2_over_L1 if ring else None
     free = fit_circle(u, v)
@@ -178,24 +192,19 @@ def find_pivot(u: np.ndarray, v: np.ndarray, rest_u: np.ndarray, rest_v: np.ndar
             f"the star swings over only {free.arc_rad:.2f} rad of its circle (need >= {MIN_ARC_RAD}), too little to find the pivot, "
             "and no plates were found to give the scale; check --hsv-plate with --preview, or track a trial with a larger swing"
         )
-    ru_all = np.asarray(rest_u, dtype=float)
-    rv_all = np.asarray(rest_v, dtype=float)
-    ok = np.isfinite(ru_all) & np.isfinite(rv_all)
-    if ok.sum() >= 1:
-        ru, rv = ru_all[ok], rv_all[ok]
-        where = "rest pose"
+    ok = np.isfinite(rest.u) & np.isfinite(rest.v)
+    if ok.any():
+        ru, rv, where, bias = rest.u[ok], rest.v[ok], rest.what, rest.bias_px
     else:
-        ru, rv = _finite(u, v)
-        where = "median position (no rest frames)"
+        (ru, rv), where, bias = _finite(u, v), "median star position (no rest frames)", HUB_BIAS_PX
     cu, cv = float(np.median(ru)), float(np.median(rv))
     n = ru.size
-    # Statistical spread of the rest position plus the hub centre's own bias, which averaging does not remove.
-    sigma_u = math.hypot(max(_robust_sigma(ru), 0.3) / math.sqrt(n), HUB_BIAS_PX)
-    sigma_v = math.hypot(max(_robust_sigma(rv), 0.3) / math.sqrt(n), HUB_BIAS_PX, ring.sigma_px * L2_over_L1)
+    sigma_u = math.hypot(max(_robust_sigma(ru), 0.3) / math.sqrt(n), bias)
+    sigma_v = math.hypot(max(_robust_sigma(rv), 0.3) / math.sqrt(n), bias, ring.sigma_px * L2_over_L1)
     uu, vv = _finite(u, v)
     res = np.hypot(uu - cu, vv - (cv - L2_prior)) - L2_prior
     fit = CircleFit(cu, cv - L2_prior, L2_prior, float(np.sqrt(np.median(res * res))), _arc(uu, vv, cu, cv - L2_prior), sigma_u, sigma_v)
-    return fit, f"{where} below the pivot (level camera), L2 from the plate ring"
+    return fit, f"{where}, straight below the pivot (level camera); L2 from the plate ring"
 
 
 def camera_roll(pivot_u: float, pivot_v: float, rest_u: np.ndarray, rest_v: np.ndarray) -> float:

@@ -58,6 +58,7 @@ class FrameBlobs:
     anchors: list[tuple[float, float, float]] = field(default_factory=list)  # (u, v, area) of every anchor-coloured blob, largest first
     hub_radius: float = math.nan  # depth of the hub in the star blob (pixels): the hub's radius
     plate_dist: float = math.nan  # median distance of the white plates from the star centre (beyond two hub radii)
+    ring: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # circle through the white plates: centre (u, v), radius
 
 
 def hsv_mask(hsv: np.ndarray, r: HSVRange) -> np.ndarray:
@@ -98,6 +99,22 @@ def hub_centre(mask: np.ndarray) -> tuple[float, float, float]:
     weights = np.where(labels == labels[peak], depth, 0.0).astype(np.float32)
     mo = cv2.moments(weights)
     return mo["m10"] / mo["m00"] - 1, mo["m01"] / mo["m00"] - 1, float(depth[peak])
+
+
+def plate_ring_circle(plates: np.ndarray, hub: tuple, hub_radius: float) -> tuple[float, float, float]:
+    """Circle through three or more plate centroids (u, v, radius), or NaN.
+
+    The plates are round and sit on a ring about the star's centre, so this
+    centre is free of the hub blob's shape bias (up to ~1.5 px on compressed
+    video, against ~0.1 px for the ring). A circle whose centre is not on the
+    hub means a stray white blob was taken for a plate.
+    """
+    if len(plates) < 3:
+        return (math.nan, math.nan, math.nan)
+    cu, cv_, r = geo.kasa_fit(plates[:, 0], plates[:, 1])
+    if math.hypot(cu - hub[0], cv_ - hub[1]) > hub_radius:
+        return (math.nan, math.nan, math.nan)
+    return (cu, cv_, r)
 
 
 def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) -> tuple[FrameBlobs, dict[str, np.ndarray]]:
@@ -151,10 +168,12 @@ def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) 
     if want_plates and star_label is not None:
         m_plate = hsv_mask(hsv, s.plate)
         p_labels, p_stats, p_cents, p_keep = _components(m_plate, s.min_blob_px)
-        d = [math.hypot(p_cents[k][0] + x0 - out.star[0], p_cents[k][1] + y0 - out.star[1]) for k in p_keep]
-        d = [x for x in d if x > 2 * out.hub_radius]  # plates sit on the arms' ends, never on the hub (smoke over it may be white)
-        if d:
-            out.plate_dist = float(np.median(d))
+        pts = np.array([(p_cents[k][0] + x0, p_cents[k][1] + y0) for k in p_keep]).reshape(-1, 2)
+        d = np.hypot(pts[:, 0] - out.star[0], pts[:, 1] - out.star[1])
+        on_arms = d > 2 * out.hub_radius  # plates sit on the arms' ends, never on the hub (smoke over it may be white)
+        if on_arms.any():
+            out.plate_dist = float(np.median(d[on_arms]))
+        out.ring = plate_ring_circle(pts[on_arms], out.star, out.hub_radius)
         masks["plate"] = m_plate
     return out, masks
 
@@ -187,11 +206,11 @@ def measure_video(path: Path, s: TrackSettings, plate_every: int = 10, plates_un
     rows, anchors = [], []
     for k, (tau, bgr) in enumerate(iter_frames(path)):
         blobs, _ = measure_frame(bgr, s, want_plates=(tau < plates_until_s or k % plate_every == 0))
-        rows.append((tau, *blobs.star, *blobs.arm, blobs.hub_radius, blobs.plate_dist, len(blobs.anchors)))
+        rows.append((tau, *blobs.star, *blobs.arm, blobs.hub_radius, blobs.plate_dist, *blobs.ring, len(blobs.anchors)))
         anchors.append(blobs.anchors)
     if not rows:
         raise BadInput(f"{path}: the video has no frames")
-    df = pd.DataFrame(rows, columns=["tau", "star_u", "star_v", "star_area", "arm_u", "arm_v", "arm_area", "hub_radius", "plate_dist", "n_anchors"])
+    df = pd.DataFrame(rows, columns=["tau", "star_u", "star_v", "star_area", "arm_u", "arm_v", "arm_area", "hub_radius", "plate_dist", "ring_u", "ring_v", "ring_r", "n_anchors"])
     return df, anchors, info["fps"]
 
 
@@ -234,9 +253,15 @@ def track(
     tau = df.tau.to_numpy()
     good = reason == ""
     rest = good & (tau < rest_until)
-    ring = geo.plate_ring(df.plate_dist.to_numpy(), rest)
-    circle, method = geo.find_pivot(su[good], sv[good], su[rest], sv[rest], ring, nominal_L2_over_L1)
-    roll = geo.camera_roll(circle.cx, circle.cy, su[rest], sv[rest]) if method == "circle fit" else 0.0
+    ring = geo.plate_ring(df.plate_dist.to_numpy(), df.ring_r.to_numpy(), rest)
+    ru, rv = anchor_match.apply(M, df.ring_u.to_numpy(), df.ring_v.to_numpy())
+    on_ring = rest & np.isfinite(ru)
+    if on_ring.sum() >= geo.MIN_REST_FRAMES:
+        rest_pose = geo.RestPose(ru[on_ring], rv[on_ring], "plate ring centre at rest", geo.RING_BIAS_PX)
+    else:
+        rest_pose = geo.RestPose(su[rest], sv[rest], "hub at rest", geo.HUB_BIAS_PX)
+    circle, method = geo.find_pivot(su[good], sv[good], rest_pose, ring, nominal_L2_over_L1)
+    roll = geo.camera_roll(circle.cx, circle.cy, rest_pose.u, rest_pose.v) if method == "circle fit" else 0.0
     hub_r = df.hub_radius.to_numpy()[rest]
     g = geo.Geometry(circle.cx, circle.cy, circle.r, ring.L1_px if ring else None, roll, circle.rms_px, circle.arc_rad, method,
                      circle.sigma_u, circle.sigma_v, ring.sigma_px if ring else None, ring.source if ring else None,
