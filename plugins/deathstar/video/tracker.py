@@ -101,6 +101,9 @@ def hub_centre(mask: np.ndarray) -> tuple[float, float, float]:
     return mo["m10"] / mo["m00"] - 1, mo["m01"] / mo["m00"] - 1, float(depth[peak])
 
 
+MAX_ANCHOR_BLOBS = 8  # per frame; artefacts beyond the largest few cannot be anchors
+
+
 def plate_ring_circle(plates: np.ndarray, hub: tuple, hub_radius: float) -> tuple[float, float, float]:
     """Circle through three or more plate centroids (u, v, radius), or NaN.
 
@@ -176,9 +179,6 @@ def measure_frame(bgr: np.ndarray, s: TrackSettings, want_plates: bool = False) 
         out.ring = plate_ring_circle(pts[on_arms], out.star, out.hub_radius)
         masks["plate"] = m_plate
     return out, masks
-
-
-MAX_ANCHOR_BLOBS = 8  # per frame; artefacts beyond the largest few cannot be anchors
 
 
 @dataclass
