@@ -64,7 +64,9 @@ def _motion_starts(topics):
 
 def test_every_departure_follows_the_rule_per_hit(pilot):
     topics, _, _ = pilot
-    delay = 0.1  # shot_to_departure_s, Table 1 (pilot.yaml does not override it)
+    delay = {m["trial_index"]: m["params"]["target_params"]["shot_to_departure_s"]
+             for _, m, _ in topics["/trial"] if m["event"] == "prepare"}
+    assert set(delay.values()) == {0.1}  # Table 1; pilot.yaml does not override it
     t0 = _motion_starts(topics)
     frames = sorted((m["t_flip_ns"], m["t_deadline_ns"]) for _, m, _ in topics["/render/frames"])
     flips = np.array([f for f, _ in frames])
@@ -74,7 +76,7 @@ def test_every_departure_follows_the_rule_per_hit(pilot):
     for _, m, _ in topics["/target/state"]:
         final[m["trial_index"]] = m["state"]["departures"]
     for log_time, h in applied:
-        wanted = h["t_trial"] + delay
+        wanted = h["t_trial"] + delay[h["trial_index"]]
         assert h["departure_s"] == pytest.approx(max(wanted, h["first_frame_s"]), abs=1e-9)
         assert h["late_by_s"] == pytest.approx(max(0.0, h["first_frame_s"] - wanted), abs=1e-9)
         if h["first_frame_s"] <= wanted:
