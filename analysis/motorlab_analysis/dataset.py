@@ -36,10 +36,11 @@ import pandas as pd
 from motorlab.errors import BadInput
 
 from .export import _plain
-from .loader import SessionData, load_session
+from .loader import FRAMES, HITS, STATE, TRIAL, SessionData, load_session
 from .summary import trial_summary
 
 TABLES = ("trials", "hits", "target_state", "frames")
+TOPICS_READ = (TRIAL, HITS, STATE, FRAMES)  # the rest (scene images, sensor events) is never decoded: 3-4x faster
 PARTITION_KEYS = ("study", "participant", "session")
 JOIN_FROM_TRIALS = ("trial_key", "block", "condition", "practice", "repetition")
 _SESSION_IN_NAME = re.compile(r"session-(\d+)")
@@ -143,7 +144,7 @@ def _write_atomic(frame: pd.DataFrame, path: Path) -> None:
 def export_log(log: str | Path, out_dir: str | Path) -> Exported:
     """Export one session log (one part) into the dataset under ``out_dir``, replacing its earlier export."""
     log = Path(log)
-    data = load_session(log)
+    data = load_session(log, topics=TOPICS_READ)
     session_meta = next(iter(data.metadata.values()), {}).get("session", {})
     row = data.sessions.iloc[0]
     study = _partition_value(session_meta.get("study") or row.get("protocol") or "unknown", "study", log)
