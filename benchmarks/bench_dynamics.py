@@ -8,8 +8,7 @@
    budget and against the vectorised numpy path at N = 1.
 2. Batch: trial-steps per second of dynamics.simulate (compiled, parallel over
    trials; blocks of trials in lockstep with vectorised polynomial sin/cos)
-   against the previous compiled layout (one trial per loop iteration, libm
-   sin/cos), timed alternately in the same run, and against a per-trial scipy.integrate.solve_ivp (DOP853, piecewise
+   against the per-trial layout (blocks of one trial, libm sin/cos), timed alternately in the same run, and against a per-trial scipy.integrate.solve_ivp (DOP853, piecewise
    between departures) loop at equal accuracy: the loop's rtol is the loosest
    whose RMS error against a tight reference is no worse than the batch's.
 """
@@ -25,7 +24,7 @@ import numpy as np
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
-from deathstar import dynamics  # noqa: E402
+from deathstar import compiled, dynamics  # noqa: E402
 from deathstar.live import LiveStar  # noqa: E402
 from deathstar.reference import rms, solve_reference  # noqa: E402
 from deathstar.target import DeathStarTarget  # noqa: E402
@@ -92,7 +91,7 @@ def bench_batch(n_trials: int, n_scipy: int, t_end: float) -> dict[str, float]:
     pb, x_rest = p.broadcast(n_trials), np.tile(dynamics.REST_STATE, (n_trials, 1))
 
     def per_trial_run():
-        dynamics._simulate_compiled(t_out, sched, pb, x_rest, 0, dynamics.DEFAULT_DT["rk4"], "raise", lockstep=False)
+        compiled.simulate_compiled(t_out, sched, pb, x_rest, 0, dynamics.DEFAULT_DT["rk4"], lockstep=False)
 
     per_trial_run()
     t_batch = t_per_trial = np.inf

@@ -1,9 +1,9 @@
 """One Death Star trial integrated incrementally, as the real-time target needs it.
 
 :class:`LiveStar` advances on exactly the step grid of
-:func:`deathstar.dynamics.simulate` (steps of ``dt`` from t = 0, each split at
-a mass-change time) with the compiled single-trial step (the one behind
-:func:`deathstar.dynamics.substep`), so a live trial and an offline
+:func:`deathstar.integrate.simulate` (steps of ``dt`` from t = 0, each split at
+a mass-change time) with the compiled single-trial step
+(:func:`deathstar.compiled.step_c`, the step the batch loop takes too), so a live trial and an offline
 simulation of the same departures agree to round-off. Departures may be
 scheduled while the trial runs: the integrator runs at most one step ahead
 of the last time shown, and a departure that falls inside that look-ahead
@@ -14,6 +14,12 @@ Every sub-step boundary is kept in a ring buffer (the state history); a
 state at any past time is a cubic Hermite interpolation of the angles
 (their derivatives, the angular velocities, are part of the state) between
 the bracketing boundaries. This is what latency-compensated hit tests use.
+
+The sub-step loop here is Python, not the compiled batch loop: the live
+trial advances a few steps per frame and can rewind when a departure is
+scheduled, so it keeps every boundary in the history; one compiled step
+from Python costs ~4 us (bench_dynamics: ~50 us per 60 Hz frame, 0.3 % of
+its budget).
 """
 
 from __future__ import annotations
@@ -22,33 +28,36 @@ import math
 
 import numpy as np
 
-from . import dynamics
-
-_EPS_T = 1e-12  # s, times closer than this are the same instant (as in dynamics.simulate)
+from .compiled import step_c
+from .eom import N_PLATES, REST_STATE
+from .params import StarParams, param_vector, star_consts
+from .schedule import PlateSchedule
+from .stepping import DEFAULT_DT, DEFAULT_INTEGRATOR, EPS_T, METHOD_CODES, Diverged, hermite_weights
 
 
 class LiveStar:
     def __init__(
         self,
-        params: dynamics.StarParams,
+        params: StarParams,
         x0: np.ndarray | None = None,
-        method: str = dynamics.DEFAULT_INTEGRATOR,
+        method: str = DEFAULT_INTEGRATOR,
         dt: float | None = None,
         history_s: float = 5.0,
     ) -> None:
-        if method not in dynamics.METHOD_CODES:
-            raise ValueError(f"unknown integrator {method!r}; valid: {sorted(dynamics.METHOD_CODES)}")
+        if method not in METHOD_CODES:
+            raise ValueError(f"unknown integrator {method!r}; valid: {sorted(METHOD_CODES)}")
         self.method = method
-        self.dt = float(dynamics.DEFAULT_DT[method] if dt is None else dt)
+        self.dt = float(DEFAULT_DT[method] if dt is None else dt)
         if not (self.dt > 0 and math.isfinite(self.dt)):
             raise ValueError(f"step dt must be a positive finite number of seconds, got {dt!r}")
         self.params = params
-        self.prm = np.ascontiguousarray(dynamics.param_vector(params), dtype=float)
+        self.consts = star_consts(param_vector(params))
         self.m_plate = float(params.m_plate)
         self.ramp = float(params.departure_time)
-        self.departures = np.full(dynamics.N_PLATES, np.inf)
+        self._schedule = PlateSchedule(np.full((1, N_PLATES), np.inf), np.array([self.ramp]))
+        self.departures = self._schedule.departures[0]  # a view: (5,) departure start times
         self._bps: list[float] = []
-        x0 = dynamics.REST_STATE if x0 is None else np.asarray(x0, dtype=float)
+        x0 = REST_STATE if x0 is None else np.asarray(x0, dtype=float)
         # Ring buffer of sub-step boundaries: time, state, index k of the grid step
         # the next sub-step belongs to (its end is at most (k + 1) dt).
         self._cap = max(64, int(2 * history_s / min(self.dt, 1.0 / 60.0)) + 64)
@@ -83,9 +92,7 @@ class LiveStar:
 
     # -- integration -----------------------------------------------------------
     def _update_breakpoints(self) -> None:
-        dep = self.departures
-        bps = dep if self.ramp <= 0 else np.concatenate([dep, dep + self.ramp])
-        self._bps = sorted(float(b) for b in bps if math.isfinite(b))
+        self._bps = [float(b) for b in self._schedule.breakpoints()[0] if math.isfinite(b)]
 
     def _next_breakpoint(self, t: float) -> float:
         for b in self._bps:  # at most 10, sorted
@@ -95,16 +102,16 @@ class LiveStar:
 
     def _integrate_to(self, t_target: float) -> None:
         """Sub-step until the integrator reaches or passes t_target (on the grid)."""
-        code = dynamics.METHOD_CODES[self.method]
-        while self.t_int < t_target - _EPS_T:
+        code = METHOD_CODES[self.method]
+        while self.t_int < t_target - EPS_T:
             i = self._n - 1
             t, k = float(self._T[i]), int(self._K[i])
             t_next = (k + 1) * self.dt
             stop = min(self._next_breakpoint(t), t_next)
             x = self._X[i]
-            new, _ = dynamics._step_c(float(x[0]), float(x[1]), float(x[2]), float(x[3]), t, stop - t, self.departures, self.ramp, self.prm, code)
+            new, _ = step_c((float(x[0]), float(x[1]), float(x[2]), float(x[3])), t, stop - t, self._schedule.departures, self.ramp, self.consts, code)
             if not all(map(math.isfinite, new)):
-                raise dynamics.Diverged(
+                raise Diverged(
                     f"Death Star state became non-finite at t = {stop:.4f} s; "
                     f"use a smaller step than dt = {self.dt:g} s or check the parameters"
                 )
@@ -113,7 +120,7 @@ class LiveStar:
     def advance(self, t: float) -> None:
         """Make the state at time ``t`` (non-decreasing) available."""
         t = float(t)
-        if t < self.t_shown - _EPS_T:
+        if t < self.t_shown - EPS_T:
             raise ValueError(f"time went backwards: advance({t}) after advance({self.t_shown})")
         self._integrate_to(t)
         self.t_shown = max(self.t_shown, t)
@@ -124,8 +131,8 @@ class LiveStar:
         The past already shown cannot change; a departure in the integrator's
         look-ahead rewinds it to the last sub-step boundary before the departure.
         """
-        if not 1 <= plate <= dynamics.N_PLATES:
-            raise ValueError(f"plate number {plate} outside 1..{dynamics.N_PLATES}")
+        if not 1 <= plate <= N_PLATES:
+            raise ValueError(f"plate number {plate} outside 1..{N_PLATES}")
         if math.isfinite(self.departures[plate - 1]):
             return float(self.departures[plate - 1])
         when = max(float(t_dep), self.t_shown, 0.0)
@@ -157,22 +164,15 @@ class LiveStar:
         if h <= 0:
             return x1.copy()
         s = (t - t0) / h
-        h00 = 2 * s**3 - 3 * s**2 + 1
-        h10 = s**3 - 2 * s**2 + s
-        h01 = -2 * s**3 + 3 * s**2
-        h11 = s**3 - s**2
+        w0, w0d, w1, w1d = hermite_weights(s, h)
         out = np.empty(4)
         for a, w in ((0, 1), (2, 3)):  # angle with its exact derivative at both ends
-            out[a] = h00 * x0[a] + h10 * h * x0[w] + h01 * x1[a] + h11 * h * x1[w]
+            out[a] = w0 * x0[a] + w0d * x0[w] + w1 * x1[a] + w1d * x1[w]
         out[1] = x0[1] + s * (x1[1] - x0[1])
         out[3] = x0[3] + s * (x1[3] - x0[3])
         return out
 
     def masses_at(self, t: float) -> np.ndarray:
         """Plate masses (5,) at time t (a departure at t has already happened)."""
-        dep = self.departures
-        if self.ramp > 0:
-            frac = np.clip((dep + self.ramp - t) / self.ramp, 0.0, 1.0)
-        else:
-            frac = (t < dep).astype(float)
-        return self.m_plate * frac
+        t = np.array([float(t)])
+        return self._schedule.masses(np.array([self.m_plate]), t, t)[0]

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics
+from .eom import plate_sums
 
 # Paper Fig. 11: engage 4, 3, 2. Plate 4 leaves at t = 0 (heard at -delay).
 # The paper does not print its shot times; with plate 3 heard at 0.30 s the
@@ -39,8 +40,7 @@ MAP_FPS = 50.0
 def com_angle_offset(departures: np.ndarray, t, m_plate: float = 1.0) -> np.ndarray:
     """atan2(B, A) of the plates still on at time t (scalar or (N,)), per trial (N,); NaN when balanced."""
     on = (np.asarray(departures) > np.asarray(t, dtype=float)[..., None]).astype(float) * m_plate
-    A = on @ dynamics._COS_K
-    B = on @ dynamics._SIN_K
+    _, A, B = plate_sums(on)
     off = np.arctan2(B, A)
     return np.where(np.hypot(A, B) > 1e-9 * max(m_plate, 1e-300), off, np.nan)
 

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from deathstar import compiled
 from deathstar import dynamics as D
 
 pytestmark = pytest.mark.skipif(not D.HAVE_NUMBA, reason="numba not installed")
@@ -20,12 +21,12 @@ def _ulps(a, b):
 def test_polynomial_sincos_matches_libm_to_two_ulp():
     rng = np.random.default_rng(1)
     xs = np.concatenate([np.linspace(-20.0, 20.0, 40001), rng.uniform(-1e5, 1e5, 20000), [0.0, -0.0, 1e-300, math.pi, -math.pi / 2]])
-    got = np.array([D._sincos_c(float(x)) for x in xs])
+    got = np.array([compiled.sincos_c(float(x)) for x in xs])
     want = np.stack([np.sin(xs), np.cos(xs)], axis=1)
     big = np.abs(want) > 1e-3  # near a zero, compare absolutely (relative ulps blow up)
     assert _ulps(got[big], want[big]).max() <= 2.0
     assert np.abs(got - want).max() <= 4e-16
-    s, c = D._sincos_c(float("nan"))
+    s, c = compiled.sincos_c(float("nan"))
     assert math.isnan(s) and math.isnan(c)
 
 
@@ -39,8 +40,8 @@ def _compare(n, ramp, **params):
     x = np.tile(D.REST_STATE, (n, 1))
     x[:, 1] = rng.uniform(-3, 3, n)  # spin the star: angles leave [-pi, pi]
     t_out = np.sort(np.concatenate([np.linspace(0, 3, 181), rng.uniform(0, 3, 50), dep[1, :3]]))
-    fast = D._simulate_compiled(t_out, sched, p, x, 0, 1 / 240, "raise", lockstep=True)
-    slow = D._simulate_compiled(t_out, sched, p, x, 0, 1 / 240, "raise", lockstep=False)
+    fast, _ = compiled.simulate_compiled(t_out, sched, p, x, 0, 1 / 240, lockstep=True)
+    slow, _ = compiled.simulate_compiled(t_out, sched, p, x, 0, 1 / 240, lockstep=False)
     return fast, slow
 
 

@@ -5,12 +5,13 @@ import math
 import numpy as np
 
 from deathstar import dynamics, sweeps
+from deathstar.eom import ARM_COS, ARM_SIN
 
 
 def test_turns_over_top_counts_mass_centre_passing_above_the_axle():
     # Plates 1 and 5 left on: their mass centre is at theta1 - 36 deg from straight up.
     dep = np.array([[np.inf, 0.0, 0.0, 0.0, np.inf]])
-    assert sweeps.com_angle_offset(dep, 1.0)[0] == np.arctan2(dynamics._SIN_K[[0, 4]].sum(), dynamics._COS_K[[0, 4]].sum())
+    assert sweeps.com_angle_offset(dep, 1.0)[0] == np.arctan2(ARM_SIN[[0, 4]].sum(), ARM_COS[[0, 4]].sum())
     assert math.isclose(sweeps.com_angle_offset(dep, 1.0)[0], -math.radians(36), abs_tol=1e-12)
     t = np.linspace(0, 10, 1001)
     top = math.radians(36)  # theta1 at which the mass centre is straight up
