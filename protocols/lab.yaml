@@ -39,6 +39,8 @@ counterbalance:
 
 trial:
   activator_delay_s: 0.5
+  activator_timeout_s: 60.0   # a participant who has not shot the activator by then: trial not started
+  activator_repeats: 1        # tried once more, then the session goes on (--resume runs it later)
   timeout_s: 8.0
   iti_s: 1.0
   end_condition: all_down

@@ -33,6 +33,8 @@ counterbalance:
 
 trial:
   activator_delay_s: 0.5
+  activator_timeout_s: 10.0   # no activator hit by then: the trial is logged as not started...
+  activator_repeats: 1        # ...and tried once more before the session goes on
   timeout_s: 8.0
   iti_s: 1.0
   end_condition: all_down

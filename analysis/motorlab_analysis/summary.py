@@ -12,8 +12,9 @@ Definitions (shooting-sport conventions, as in the paper's Section 4):
   sum of the splits (the timer of a stage stops at the last shot).
 
 A trial is ``completed`` when it logged ``end``, ``aborted`` (with the
-logged reason) when it logged ``aborted``, and ``incomplete`` when neither
-(a torn log). A trial prepared twice in one log (a retried trial) gives one
+logged reason) when it logged ``aborted``, ``not_started`` (with the reason)
+when no activator hit came within ``activator_timeout_s``, and
+``incomplete`` when none of these (a torn log). A trial prepared twice in one log (a retried trial) gives one
 row per ``attempt``.
 """
 
@@ -223,9 +224,11 @@ def trial_summary(data: SessionData) -> pd.DataFrame:
             row[f"shot{k}_target"] = r["target_id"] or "miss"
             row[f"shot{k}_split_s"] = r["split_s"]
         row["duration_s"] = _seconds(t_end if t_end is not None else t_abort, t_motion)
-        row["status"] = "completed" if t_end is not None else "aborted" if t_abort is not None else "incomplete"
-        aborted = a.first("aborted")
-        row["abort_reason"] = aborted.get("reason") if aborted else None
+        t_unstarted = a.time_of("not_started")
+        row["status"] = ("completed" if t_end is not None else "aborted" if t_abort is not None
+                         else "not_started" if t_unstarted is not None else "incomplete")
+        stopped = a.first("aborted") or a.first("not_started")
+        row["abort_reason"] = stopped.get("reason") if stopped else None  # why aborted or not started
         end = a.first("end") or {}
         for col in outcome_columns:
             row[col] = end.get(col, np.nan)
@@ -268,6 +271,7 @@ def aggregate(summary: pd.DataFrame, by: Sequence[str] = DEFAULT_GROUPS) -> pd.D
             "n_trials": len(g),
             "n_completed": len(done),
             "n_aborted": int((g["status"] == "aborted").sum()),
+            "n_not_started": int((g["status"] == "not_started").sum()),
             "completion_rate": len(done) / len(g),
             "n_shots": n_shots,
             "n_hits": int(g["n_hits"].sum()),

@@ -194,6 +194,9 @@ class Target(ABC):
         logged with the hit on ``/hits`` (the Death Star: ``departure_s``,
         when the plate leaves, and ``late_by_s``, how much later than its
         rule wanted because that time had already been shown).
+
+        The host calls ``apply_hit("activator", 0.0)`` when it registers the
+        activator hit, before motion: the activator should leave the screen.
         """
 
     @abstractmethod

@@ -29,6 +29,39 @@ class SessionClock:
         return perf_counter_ns - self._origin_ns
 
 
+class VirtualClock:
+    """A session clock that only moves when told to: the frame loop's waits jump
+    it forward instead of sleeping, so whole sessions run as fast as the
+    machine computes them (tests, benchmarks). ``virtual`` tells sensors to do
+    their device work inside ``poll`` rather than in a thread on real time.
+    """
+
+    virtual = True
+
+    def __init__(self, wall_time_of_zero_ns: int = 0, limit_ns: int | None = None) -> None:
+        self._t_ns = 0
+        self.wall_time_of_zero_ns = wall_time_of_zero_ns
+        self.limit_ns = limit_ns  # waiting past it raises VirtualTimeExceeded: a hang, found in seconds
+
+    def now_ns(self) -> int:
+        return self._t_ns
+
+    def now_s(self) -> float:
+        return self._t_ns * 1e-9
+
+    def to_ns(self, perf_counter_ns: int) -> int:
+        raise TypeError("a VirtualClock has no relation to perf_counter_ns")
+
+    def wait_until(self, t_ns: int) -> None:
+        if self.limit_ns is not None and t_ns > self.limit_ns:
+            raise VirtualTimeExceeded(f"still running at {self.limit_ns / 1e9:.1f} s of session time (the limit)")
+        self._t_ns = max(self._t_ns, int(t_ns))
+
+
+class VirtualTimeExceeded(RuntimeError):
+    """A session on a VirtualClock ran past its limit."""
+
+
 NS_PER_S = 1_000_000_000
 
 

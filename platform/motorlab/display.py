@@ -99,6 +99,9 @@ class FramePacer:
     def wait(self, deadline_ns: int) -> None:
         """Sleep, then spin, until the session clock reaches ``deadline_ns``."""
         clock = self.clock
+        if getattr(clock, "virtual", False):
+            clock.wait_until(deadline_ns)
+            return
         remaining = deadline_ns - clock.now_ns()
         if remaining > self.spin_ns:
             time.sleep((remaining - self.spin_ns) / 1e9)

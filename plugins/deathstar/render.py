@@ -48,7 +48,7 @@ def draw_target(target: Any, surface: Any, t: float) -> None:
         colour = c["color_plate4"] if i + 1 == 4 else c["color_plate"]
         pygame.draw.circle(surface, colour, (round(x), round(y)), r_plate)
 
-    if p["activator"] and not target.moving:
+    if target.activator_shown():
         pygame.draw.circle(surface, c["color_activator"], (round(p["activator_x_px"]), round(p["activator_y_px"])), round(p["activator_radius_px"]))
 
     # Elapsed time in the upper-left corner, and the reset target beside it.

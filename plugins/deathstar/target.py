@@ -157,6 +157,7 @@ class DeathStarTarget(Target):
         self.hit_times: dict[int, float] = {}
         self.late_departures: list[dict[str, float]] = []
         self.moving = False
+        self.activator_down = False  # the host registered the activator hit: it leaves the screen
         self.colors = {k: _hex_to_rgb(v) for k, v in self.p.items() if k.startswith("color_")}
         if not self.p["activator"]:
             # The paper's simulator: the colored plate is the activator and leaves at t = 0.
@@ -177,7 +178,8 @@ class DeathStarTarget(Target):
         earliest it can still change) before applying it.
         """
         if target_id == ACTIVATOR_ID:
-            return None  # the host starts the motion phase; nothing moves before it
+            self.activator_down = True  # the host starts the motion phase; nothing moves before it
+            return None
         if target_id not in PLATE_IDS:
             raise ValueError(f"deathstar: unknown element {target_id!r}; valid: {[ACTIVATOR_ID, *PLATE_IDS]}")
         plate = PLATE_IDS.index(target_id) + 1
@@ -205,6 +207,10 @@ class DeathStarTarget(Target):
 
     def finished(self) -> bool:
         return len(self.hit_times) == dynamics.N_PLATES
+
+    def activator_shown(self) -> bool:
+        """Until the host registers its hit (the shooter's feedback), and never once moving."""
+        return bool(self.p["activator"]) and not self.moving and not self.activator_down
 
     # -- views -------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
@@ -261,7 +267,7 @@ class DeathStarTarget(Target):
         r = float(self.p["plate_radius_m"]) * float(self.p["px_per_m"])
         out = []
         if self.p["activator"]:
-            out.append(Shape(ACTIVATOR_ID, float(self.p["activator_x_px"]), float(self.p["activator_y_px"]), float(self.p["activator_radius_px"]), not self.moving))
+            out.append(Shape(ACTIVATOR_ID, float(self.p["activator_x_px"]), float(self.p["activator_y_px"]), float(self.p["activator_radius_px"]), self.activator_shown()))
         for i, (x, y) in enumerate(geo["plates"]):
             out.append(Shape(PLATE_IDS[i], x, y, r, self._plate_active(i + 1, t)))
         return out

@@ -43,6 +43,7 @@ class SimulatedRigSensor(Sensor):
         self._stop = threading.Event()
         self._error: str = ""
         self._main_lock = threading.Lock()
+        self._in_poll = False  # camera frames delivered in poll() (virtual clock), not by a thread
 
     # -- configuration -------------------------------------------------------
     def configure(self, settings: dict[str, Any], context: SensorContext) -> None:
@@ -69,8 +70,12 @@ class SimulatedRigSensor(Sensor):
         self._rig.emit(SensorEvent("status", now, self._rig.describe(), t_arrival_ns=now))
         self._error = ""
         self._stop.clear()
-        self._thread = threading.Thread(target=self._camera_loop, name="simulated_rig camera", daemon=True)
-        self._thread.start()
+        # On a virtual clock (motorlab.clock.VirtualClock: tests, benchmarks) time moves only with
+        # the host's frames, so the camera's frames are delivered inside poll(), by the same code.
+        self._in_poll = bool(getattr(ctx.clock, "virtual", False))
+        if not self._in_poll:
+            self._thread = threading.Thread(target=self._camera_loop, name="simulated_rig camera", daemon=True)
+            self._thread.start()
 
     def stop(self) -> None:
         self._stop.set()
@@ -101,13 +106,16 @@ class SimulatedRigSensor(Sensor):
         rig = self._rig
         if rig is None:
             return []
+        now = self._ctx.clock.now_ns()
         with self._main_lock:
-            rig.on_main(self._ctx.clock.now_ns())
+            rig.on_main(now)
+        if self._in_poll:
+            rig.on_camera(now)
         return rig.drain()
 
     def health(self) -> SensorHealth:
         rig = self._rig
-        alive = self._thread is not None and self._thread.is_alive()
+        alive = (self._in_poll and rig is not None) or (self._thread is not None and self._thread.is_alive())
         ok = alive and not self._error
         reason = self._error or ("" if alive else "camera thread not running")
         stats = {}

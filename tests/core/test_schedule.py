@@ -54,8 +54,10 @@ def test_pilot_plan_matches_the_protocol(tmp_path):
     assert brk.text == "Short break. Next: main (1 of 2 blocks done)."
     assert isinstance(plan.items[0], Screen) and isinstance(plan.items[-1], Screen)
     assert plan.items.index(brk) == 3  # after the two practice trials
-    # upper bound: every trial to its timeout + delays + ITIs + screen durations
-    expected = sum(t.activator_delay_s + 8.0 + 1.0 for t in trials) + 3 * 1.0
+    # upper bound: one attempt not started (activator_repeats 1: the 10 s activator wait + ITI),
+    # then the activator wait, delay, motion to its timeout and ITI; plus the screen durations
+    assert {(t.activator_timeout_s, t.activator_repeats) for t in trials} == {(10.0, 1)}
+    expected = sum((10.0 + 1.0) + 10.0 + t.activator_delay_s + 8.0 + 1.0 for t in trials) + 3 * 1.0
     assert plan.estimated_duration_s() == pytest.approx(expected)
 
 

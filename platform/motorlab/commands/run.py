@@ -92,6 +92,25 @@ class _ProgressBar:
             self._progress.__exit__(*exc)
 
 
+def resume_command(args, pid: str) -> str:
+    """The exact command that continues this participant's session."""
+    import shlex
+
+    words = ["platform", "run", args.protocol, "--out", args.out, "--participant", pid]
+    if args.session != 1:
+        words += ["--session", str(args.session)]
+    if args.headless:
+        words.append("--headless")
+    if args.no_realtime:
+        words.append("--no-realtime")
+    return " ".join(shlex.quote(str(w)) for w in words + ["--resume"])
+
+
+def interrupted_message(args, pid: str, path: Path) -> str:
+    return (f"{pid}: interrupted; the log so far is {path} (closed and valid; finished trials are kept).\n"
+            f"Continue this session at its first unfinished trial with:\n  {resume_command(args, pid)}")
+
+
 def run(args) -> int:
     from rich.console import Console
 
@@ -100,7 +119,7 @@ def run(args) -> int:
     from ..scheduler import SessionConfig, SessionRunner
     from ..scheduler.hit_latency import describe as describe_latency
     from ..scheduler.resume import existing_parts, prepare_resume, read_outcomes
-    from .run_summary import summary_table
+    from .run_summary import summary_table, trial_status
 
     out = Console() if sys.stdout.isatty() else Console(width=160)  # logs of a run keep whole trial keys
     err = Console(stderr=True)
@@ -138,14 +157,13 @@ def run(args) -> int:
                 out.print(f"{pid}: all {len(trials)} trials already finished in {', '.join(earlier)}; nothing to resume")
                 continue
             first = min(t.index for t in trials if t.index not in finished)
-            err.print(f"{pid}: resuming at trial {first} ({len(finished)} of {len(trials)} finished) into {path}")
+            # 1-based, as the progress lines count ("trial 3/8")
+            err.print(f"{pid}: resuming at trial {first + 1}/{len(trials)} ({len(finished)} of {len(trials)} finished) into {path}")
 
         bar = _ProgressBar(err, pid, len(trials), len(finished))
 
         def progress(res, done, total, pid=pid, bar=bar):
-            o = res.outcome
-            what = f"{o.get('end_reason')} hits={o.get('hits')} misses={o.get('misses')} {o.get('duration_s', 0):.2f} s" if res.status == "end" else f"[red]aborted[/]: {res.reason}"
-            bar.line(f"[{pid}] trial {done}/{total} {res.key}: {what}", done)
+            bar.line(f"[{pid}] trial {res.index + 1}/{total} {res.key}: {trial_status(res.status, res.outcome, res.reason, markup=True)}", done)
 
         cfg = SessionConfig(
             study=protocol.study,
@@ -172,10 +190,18 @@ def run(args) -> int:
             lsl_wait_s=float(protocol.lsl.wait_for_recorder_s),
         )
         err.print(f"[bold]{pid}[/]: {len(trials) - len(finished)} trials, about {plan.estimated_duration_s():.0f} s at most, log {path}")
-        with bar:
-            result = SessionRunner(cfg, on_trial=progress).run()
+        try:
+            with bar:
+                result = SessionRunner(cfg, on_trial=progress).run()
+        except KeyboardInterrupt:
+            err.print(interrupted_message(args, pid, path))
+            raise
         outcomes = read_outcomes([Path(p) for p in earlier]) if earlier else {}
         out.print(summary_table(pid, trials, result, outcomes))
+        unstarted = sorted({r.index for r in result.trials} - {r.index for r in result.trials if r.status != "not_started"})
+        if unstarted:
+            out.print(f"{pid}: {len(unstarted)} trial(s) not started (no activator hit in time): "
+                      + ", ".join(str(i + 1) for i in unstarted) + f"; run them with:\n  {resume_command(args, pid)}")
         drop = f"{result.dropped} of {result.frames} frames dropped ({100 * result.dropped / max(result.frames, 1):.2f} %)"
         for line in describe_latency(result.latency, float(disp.fps)):
             out.print(f"{pid}: {line}")

@@ -52,5 +52,5 @@ def run(args) -> int:
     print(f"  block orders  {len(orders) if method != 'random' else 'random'} ({method}): " + "; ".join(orders[:4])
           + (" ..." if len(orders) > 4 else ""))
     print(f"  trials        {len(plan.trials)} per session")
-    print(f"  duration      at most ~{_minutes(plan.estimated_duration_s())} per session (every trial to its timeout)")
+    print(f"  duration      at most ~{_minutes(plan.estimated_duration_s())} per session (every activator wait and trial to its timeout)")
     return 0

@@ -36,7 +36,7 @@ def _schema(title: str, description: str, properties: dict[str, Any], required: 
 
 
 SESSION_EVENTS = ("start", "resume", "end")
-TRIAL_EVENTS = ("prepare", "activator_shown", "activator_hit", "motion_start", "end", "aborted")
+TRIAL_EVENTS = ("prepare", "activator_shown", "activator_hit", "motion_start", "end", "aborted", "not_started")
 
 SESSION = _schema(
     "motorlab.Session",
@@ -55,7 +55,8 @@ SESSION = _schema(
 
 TRIAL_EVENT = _schema(
     "motorlab.TrialEvent",
-    "A trial's life cycle: prepare, activator_shown, activator_hit, motion_start, then end or aborted.",
+    "A trial's life cycle: prepare, activator_shown, activator_hit, motion_start, then end or aborted; "
+    "not_started when no activator hit came within activator_timeout_s (not finished: a repeat or --resume runs it again).",
     {
         "trial_index": _INT,
         "trial_key": _STR,
@@ -70,7 +71,7 @@ TRIAL_EVENT = _schema(
         "t_ns": {**_INT, "description": "session ns of the event (for activator_hit: the hit's own time)"},
         "params": {**_OBJ, "description": "on prepare: target plugin name, resolved target parameters, trial timing"},
         "outcome": {**_OBJ, "description": "on end: end_reason (all_down|timeout), duration_s, hits, misses, elements_down, first_hit_s"},
-        "reason": {**_STR, "description": "on aborted: why"},
+        "reason": {**_STR, "description": "on aborted and not_started: why"},
     },
     ["trial_index", "trial_key", "event", "participant", "t_ns"],
 )

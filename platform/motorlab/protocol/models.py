@@ -22,6 +22,7 @@ Seconds = Annotated[float, Field(ge=0, le=3600)]
 DEFAULT_OUTPUT = "runs/{study}/{participant}/session-{session}.mcap"
 OUTPUT_FIELDS = ("study", "participant", "session")
 BREAK_FIELDS = ("next_block", "blocks_done", "blocks_total")
+DEFAULT_ACTIVATOR_TIMEOUT_S = 30.0  # a participant who has not shot the activator by then: trial not started
 
 
 class _Model(BaseModel):
@@ -90,6 +91,9 @@ class Counterbalance(_Model):
 
 class TrialSettings(_Model):
     activator_delay_s: float = Field(0.5, ge=0, le=60)
+    # No activator hit within this long: the trial is recorded as not started and the session goes on.
+    activator_timeout_s: float = Field(DEFAULT_ACTIVATOR_TIMEOUT_S, gt=0, le=3600)
+    activator_repeats: int = Field(0, ge=0, le=10)  # extra attempts of a trial that was not started
     timeout_s: float = Field(10.0, gt=0, le=600)
     iti_s: float = Field(1.0, ge=0, le=600)
     end_condition: Literal["all_down", "timeout"] = "all_down"
@@ -97,6 +101,8 @@ class TrialSettings(_Model):
 
 class TrialOverrides(_Model):
     activator_delay_s: float | None = Field(None, ge=0, le=60)
+    activator_timeout_s: float | None = Field(None, gt=0, le=3600)
+    activator_repeats: int | None = Field(None, ge=0, le=10)
     timeout_s: float | None = Field(None, gt=0, le=600)
     iti_s: float | None = Field(None, ge=0, le=600)
     end_condition: Literal["all_down", "timeout"] | None = None

@@ -14,7 +14,7 @@ from typing import Any, Union
 from .. import registry
 from ..errors import BadInput
 from .counterbalance import assign_order
-from .models import Block, Protocol, ScreenSpec
+from .models import DEFAULT_ACTIVATOR_TIMEOUT_S, Block, Protocol, ScreenSpec
 from .plugins import Declared, Resolver, declaration, default_resolver, resolve_values
 from .seeds import derive_seed, rng
 
@@ -55,6 +55,8 @@ class TrialSpec:
     iti_s: float
     end_condition: str  # "all_down" | "timeout"
     seed: int
+    activator_timeout_s: float = DEFAULT_ACTIVATOR_TIMEOUT_S  # no activator hit by then: the trial is not started
+    activator_repeats: int = 0  # how many more times a trial that was not started is tried
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -83,11 +85,14 @@ class SessionPlan:
         return [i for i in self.items if isinstance(i, Screen)]
 
     def estimated_duration_s(self) -> float:
-        """Upper-bound estimate: every trial runs to its timeout."""
+        """Upper bound: every trial runs to its timeout after waiting the longest
+        for its activator, having first used up its repeats; screens that wait
+        for a key count WAIT_SCREEN_ESTIMATE_S."""
         total = 0.0
         for it in self.items:
             if isinstance(it, TrialSpec):
-                total += it.activator_delay_s + it.timeout_s + it.iti_s
+                not_started = it.activator_timeout_s + it.iti_s
+                total += it.activator_repeats * not_started + it.activator_timeout_s + it.activator_delay_s + it.timeout_s + it.iti_s
             else:
                 total += it.duration_s if it.duration_s is not None else WAIT_SCREEN_ESTIMATE_S
         return total
@@ -176,6 +181,8 @@ def _block_trials(protocol: Protocol, block: Block, block_index: int, pid: str, 
     iti = over.iti_s if over.iti_s is not None else trial.iti_s
     end = over.end_condition or trial.end_condition
     block_delay = over.activator_delay_s if over.activator_delay_s is not None else trial.activator_delay_s
+    act_timeout = over.activator_timeout_s if over.activator_timeout_s is not None else trial.activator_timeout_s
+    act_repeats = over.activator_repeats if over.activator_repeats is not None else trial.activator_repeats
     out: list[TrialSpec] = []
     n = 0
     for rep in range(1, block.repetitions + 1):
@@ -204,5 +211,7 @@ def _block_trials(protocol: Protocol, block: Block, block_index: int, pid: str, 
                 iti_s=float(iti),
                 end_condition=end,
                 seed=derive_seed(protocol.seed, pid, session, key),
+                activator_timeout_s=float(act_timeout),
+                activator_repeats=int(act_repeats),
             ))
     return out

@@ -8,6 +8,7 @@ dropped) on /render/frames.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from typing import Any, Callable
 
@@ -15,14 +16,18 @@ from ..api import Target
 from ..clock import SessionClock
 from ..display import Display, FramePacer
 from ..logging.writer import SessionLog
+from .hits import ACTIVATOR_ID
 from .sensors import SensorHub
 
 
 class TargetView:
     """What sensors may see of the target (``SensorContext.target_view``), thread-safe.
 
-    Before motion the rest pose (with the activator) is visible; during
-    motion the target at any trial time; otherwise (ITI, screens) nothing.
+    Before motion the rest pose is visible, with the activator until the
+    host has registered its hit (phase "delay": it is shown inactive, as it
+    disappears from the screen); during motion the target at any trial time;
+    otherwise (ITI, screens) nothing. A simulated shooter thus reacts to
+    what the host registered, as a participant does, never to ground truth.
     """
 
     def __init__(self) -> None:
@@ -37,7 +42,10 @@ class TargetView:
                 return []
             if self.phase == "motion":
                 return list(self.target.shapes(t_s))
-            return list(self.target.shapes(0.0))
+            shapes = list(self.target.shapes(0.0))
+            if self.phase == "delay":
+                shapes = [dataclasses.replace(s, active=False) if s.id == ACTIVATOR_ID else s for s in shapes]
+            return shapes
 
     def trial_time_s(self, t_ns: int) -> float | None:
         t0 = self.t0_ns

@@ -64,6 +64,7 @@ class SessionConfig:
     scene: dict[str, Any] | None = field(default_factory=dict)  # SceneRecorder options (protocol `scene:`); None: no scene
     lsl_markers: bool = False  # publish events as an LSL marker stream (protocol `lsl: {markers: true}`)
     lsl_wait_s: float = 0.0  # wait this long for a recorder to connect to the marker stream before the session starts
+    clock: Any = None  # default: a new SessionClock; a motorlab.clock.VirtualClock runs faster than real time
 
 
 def context_for(ctx: SensorContext, sensor: str, calibration: dict[str, Any] | None) -> SensorContext:
@@ -136,7 +137,7 @@ class SessionRunner:
         # inherits it: a normal-priority thread preempted while holding the GIL would stall the
         # frame loop (measured: 3-5 % dropped frames on a loaded machine instead of ~0.1 %).
         prio = request_realtime_priority() if cfg.realtime else "normal priority (--no-realtime)"
-        clock = SessionClock()
+        clock = cfg.clock if cfg.clock is not None else SessionClock()
         view = TargetView()
         ctx = SensorContext(
             clock=clock, projector_size=cfg.projector_size, seed=cfg.seed, target_view=view, trial_time_s=view.trial_time_s, calibration=cfg.calibration
@@ -231,12 +232,17 @@ class SessionRunner:
             done = len(cfg.finished)
             for item in todo:
                 if is_trial(item):
-                    res = self._trial(rig, item)
-                    results.append(res)
+                    # A trial that was not started (no activator hit in time) is tried again,
+                    # at most activator_repeats more times, then the session goes on without it.
+                    for attempt in range(int(getattr(item, "activator_repeats", 0)) + 1):
+                        res = self._trial(rig, item)
+                        results.append(res)
+                        if self.on_trial:
+                            self.on_trial(res, done + 1, len(trials))
+                        self._blank(rig, float(item.iti_s), int(item.index))
+                        if res.status != "not_started":
+                            break
                     done += 1
-                    if self.on_trial:
-                        self.on_trial(res, done, len(trials))
-                    self._blank(rig, float(item.iti_s), int(item.index))
                 else:
                     self._screen(rig, item)
             status = "completed"

@@ -1,11 +1,14 @@
 """One trial's state machine.
 
 prepare (reset the target, log parameters) -> activator (shown until a hit
-on the target's "activator" element) -> delay (activator delay) -> motion
-(``target.step(t)`` every frame; hits resolved against the past) -> end (all
-elements down, or timeout) or aborted (a sensor stalled) -> inter-trial
-interval. Trial time 0 is the activator hit's own time plus the delay, so the
-target's motion is locked to the shot, not to when the host heard of it.
+on the target's "activator" element, at most ``activator_timeout_s``: else
+the trial is ``not_started``) -> delay (activator delay; the activator is
+gone from the screen and from what sensors see, the feedback that the hit
+counted) -> motion (``target.step(t)`` every frame; hits resolved against the
+past) -> end (all elements down, or timeout) or aborted (a sensor stalled)
+-> inter-trial interval. Trial time 0 is the activator hit's own time plus
+the delay, so the target's motion is locked to the shot, not to when the
+host heard of it.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..api import SensorEvent, Target
+from ..protocol.models import DEFAULT_ACTIVATOR_TIMEOUT_S  # for specs built in code without one
 from .hits import ACTIVATOR_ID, resolve_hit
 from .rig import Rig
 from .sensors import SensorFailure
@@ -26,7 +30,7 @@ NS = 1_000_000_000
 class TrialResult:
     index: int
     key: str
-    status: str  # "end" | "aborted"
+    status: str  # "end" | "aborted" | "not_started"
     outcome: dict[str, Any] = field(default_factory=dict)
     reason: str = ""
     spec: Any = None
@@ -34,6 +38,10 @@ class TrialResult:
 
 class TrialAborted(Exception):
     pass
+
+
+class ActivatorTimeout(Exception):
+    """No activator hit within the trial's activator_timeout_s."""
 
 
 def first_nonfinite(obj: Any, path: str = "state") -> str | None:
@@ -134,6 +142,7 @@ class TrialRunner:
                 "target_version": str(getattr(type(self.target), "version", "?")),
                 "target_params": self.params,
                 "activator_delay_s": float(spec.activator_delay_s),
+                "activator_timeout_s": float(getattr(spec, "activator_timeout_s", DEFAULT_ACTIVATOR_TIMEOUT_S)),
                 "timeout_s": float(spec.timeout_s),
                 "iti_s": float(spec.iti_s),
                 "end_condition": str(spec.end_condition),
@@ -144,6 +153,8 @@ class TrialRunner:
         try:
             t0_ns = self._activator_and_delay()
             outcome = self._motion(t0_ns)
+        except ActivatorTimeout as exc:
+            return self._not_started(str(exc))
         except TrialAborted as exc:
             return self._abort(str(exc))
         except SensorFailure as exc:
@@ -157,6 +168,16 @@ class TrialRunner:
         rig.hub.end_trial()
         rig.hub.trial_index = None
         return TrialResult(self.index, str(spec.key), "end", outcome, spec=spec)
+
+    def _not_started(self, reason: str) -> TrialResult:
+        """Recorded with its reason; not finished, so --resume (or a repeat) runs it again."""
+        rig = self.rig
+        self._event("not_started", rig.clock.now_ns(), reason=reason)
+        rig.log_line("warning", f"trial {self.index + 1} ({self.spec.key}) not started: {reason}")
+        rig.log.checkpoint()
+        rig.hub.end_trial()
+        rig.hub.trial_index = None
+        return TrialResult(self.index, str(self.spec.key), "not_started", reason=reason, spec=self.spec)
 
     def _abort(self, reason: str) -> TrialResult:
         rig = self.rig
@@ -177,7 +198,10 @@ class TrialRunner:
         rig = self.rig
         rig.view.set(self.target, "activator")
         has_activator = any(s.id == ACTIVATOR_ID for s in self.target.shapes(0.0))
-        self._event("activator_shown", rig.clock.now_ns())
+        shown_ns = rig.clock.now_ns()
+        self._event("activator_shown", shown_ns)
+        wait_s = float(getattr(self.spec, "activator_timeout_s", DEFAULT_ACTIVATOR_TIMEOUT_S))
+        give_up_ns = shown_ns + int(round(wait_s * NS))
         hit_ns: int | None = None
 
         def prepare(deadline: int) -> None:
@@ -191,9 +215,14 @@ class TrialRunner:
             self._draw(0.0)
 
         while hit_ns is None:
+            if rig.clock.now_ns() >= give_up_ns:
+                raise ActivatorTimeout(f"no hit on the activator within activator_timeout_s = {wait_s:g} s")
             rig.frame(prepare, self.index)
         self._event("activator_hit", hit_ns)
         t0_ns = hit_ns + int(round(float(self.spec.activator_delay_s) * NS))
+        if has_activator:
+            with rig.view.lock:  # the participant's feedback: the activator is gone
+                self.target.apply_hit(ACTIVATOR_ID, 0.0)
         rig.view.set(self.target, "delay")
 
         def wait_delay(deadline: int) -> None:

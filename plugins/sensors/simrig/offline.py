@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from motorlab.api import SensorEvent, Shape
+from motorlab.scheduler.rig import TargetView
 
 from .camera_rig import NS
 from .session import RigSession
@@ -70,14 +71,7 @@ def run_trials(settings: dict[str, Any], n_trials: int = 1, seed: int = 0, activ
                timeout_s: float = 8.0, iti_s: float = 0.5, step_s: float = 1.0 / 60.0,
                target_factory=SwingingStar) -> tuple[RigSession, list[TrialRecord]]:
     """Play ``n_trials`` trials on a simulated clock; every event is kept."""
-    holder: dict[str, Any] = {"target": None, "phase": "idle", "t0": None}
-
-    def view(t_s):
-        tg = holder["target"]
-        if tg is None or holder["phase"] == "idle":
-            return []
-        return tg.shapes(t_s if holder["phase"] == "motion" else 0.0)
-
+    view = TargetView()  # the host's: the activator goes inactive once its hit is registered
     t = 0.0
     rig = RigSession(settings, view, seed=seed, t_start_ns=0)
     records = []
@@ -91,7 +85,7 @@ def run_trials(settings: dict[str, Any], n_trials: int = 1, seed: int = 0, activ
     for k in range(n_trials):
         rec = TrialRecord(k)
         target = target_factory()
-        holder.update(target=target, phase="activator", t0=None)
+        view.set(target, "activator")
         t_end_act = t + timeout_s
         while rec.activator_hit_ns is None and t < t_end_act:
             for ev in tick():
@@ -107,11 +101,11 @@ def run_trials(settings: dict[str, Any], n_trials: int = 1, seed: int = 0, activ
             records.append(rec)
             break
         t0_ns = rec.activator_hit_ns + int(round(activator_delay_s * NS))
-        holder["phase"] = "delay"
+        view.set(target, "delay")
         while t * NS < t0_ns:
             rec.events.extend(tick())
             t += step_s
-        holder.update(phase="motion", t0=t0_ns)
+        view.set(target, "motion", t0_ns)
         rec.t0_ns = t0_ns
         rig.begin_trial(k, t0_ns)
         while t * NS < t0_ns + timeout_s * NS and not target.finished():
@@ -128,7 +122,7 @@ def run_trials(settings: dict[str, Any], n_trials: int = 1, seed: int = 0, activ
                     rec.hits.append((ev, plate))
             t += step_s
         rec.finished = target.finished()
-        holder.update(target=None, phase="idle", t0=None)
+        view.set(None, "idle")
         rig.end_trial()
         t_iti = t + iti_s
         while t < t_iti:

@@ -19,7 +19,6 @@ exactly the same code.
 from __future__ import annotations
 
 import collections
-import math
 import threading
 from typing import Any, Callable
 
@@ -141,7 +140,6 @@ class RigSession:
         self._t0_ns: int | None = None  # motion start of the current trial
         self._trial_index: int | None = None
         self._pre_trials = 0  # activator phases started (seeds the shooter before motion)
-        self._activator_done = False
         self._pending_truth: list[Pulse] = []
         self._all_pulses = 0
         self._last_stats_ns = t_start_ns
@@ -161,7 +159,6 @@ class RigSession:
 
     def end_trial(self) -> None:
         self._t0_ns, self._trial_index = None, None
-        self._activator_done = False
         self._pre_trials += 1
         self.shooter.reset(self._seed("idle", self._pre_trials))
 
@@ -171,9 +168,9 @@ class RigSession:
         shows the target ``display_lag_s`` late)."""
         if self.target_view is None:
             return []
-        if self._t0_ns is None:  # waiting for the activator (or between trials)
-            if self._activator_done:
-                return []
+        if self._t0_ns is None:
+            # Waiting for the activator: shown until the host registers its hit (then inactive),
+            # so a hit the camera missed is shot again, never taken as done from ground truth.
             return [sh for sh in self.target_view(0.0) if sh.id == "activator" and sh.active]
         t_trial = t_s - self._t0_ns / NS - self.display_lag_s
         if t_trial < 0:
@@ -195,11 +192,6 @@ class RigSession:
 
     def _truth(self, p: Pulse) -> None:
         t_on_ns = int(round(p.t_on_s * NS))
-        if p.intended == "activator" and self._t0_ns is None and self.target_view is not None:
-            act = [s for s in self.target_view(0.0) if s.id == "activator"]
-            # The shooter sees the steel ring: a hit ends the activator phase, a miss is retried.
-            if act and math.hypot(p.x - act[0].x, p.y - act[0].y) <= act[0].radius:
-                self._activator_done = True
         self._all_pulses += 1
         self.emit(SensorEvent("truth", t_on_ns, {
             "pulse": self._all_pulses - 1, "trial_index": self._trial_index,

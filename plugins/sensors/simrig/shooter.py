@@ -20,8 +20,11 @@ The model, one shot at a time:
    naturally: from noise and from the lead prediction going wrong on a
    swinging, accelerating plate.
 5. Shots are at least ``min_shot_interval_s`` apart (the gun's cadence). An
-   element shot at is ignored for ``confirm_s``; if it is still up after that,
-   the shooter concludes it missed and may engage it again.
+   element shot at is ignored for ``confirm_s``; if it is still up after that
+   (in what the shooter sees: for the activator, until the host registers
+   its hit and stops showing it), the shooter concludes it missed and, a
+   reaction time later, engages it again. So a hit the camera dropped is
+   shot again, as a participant would.
 
 Times are seconds on one clock chosen by the caller (the rig uses session
 seconds); ``view(t)`` returns the shapes as the shooter sees them at ``t``.
@@ -176,8 +179,8 @@ class SyntheticShooter:
             if self._t_ready is None or self._t_ready > t_now:
                 break
             plan = self._decide(self._t_ready, shapes if t_look == self._t_ready else _safe_view(view, self._t_ready), view)
-            if plan is None:  # everything up was just shot at: look again a bit later
-                self._t_ready += 0.05
+            if plan is None:  # everything up was just shot at: wait for the result
+                self._t_ready = self._next_look(self._t_ready)
                 if self._t_ready > t_now:
                     break
                 continue
@@ -185,6 +188,16 @@ class SyntheticShooter:
             self._t_ready = plan.t_fire + self.config.pulse_s + reaction_time(
                 self._rng, self.config.decision_median_s, self.config.reaction_sigma)
         return pulses
+
+    def _next_look(self, t: float) -> float:
+        """When to look again after finding nothing to shoot at ``t``: if an
+        element shot at is still up when its ``confirm_s`` has passed, the
+        shooter concludes it missed and reacts (a reaction time later);
+        with nothing pending, it looks again shortly."""
+        pending = [t_fire + self.config.confirm_s for t_fire in self._shot_at.values() if t_fire + self.config.confirm_s > t]
+        if not pending:
+            return t + 0.05
+        return min(pending) + reaction_time(self._rng, self.config.reaction_median_s, self.config.reaction_sigma)
 
     # -- one shot ----------------------------------------------------------
     def _choose(self, shapes: Sequence[Shape], t: float) -> Shape | None:
