@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import random
 import re
+import shlex
 import signal
 import subprocess
 import time
@@ -21,6 +22,7 @@ from motorlab.protocol import ledger_path, load_protocol, output_path, plan_sess
 from motorlab.scheduler.resume import existing_parts
 
 PROGRESS = re.compile(r"\[P01\] trial \d+/\d+ (\S+):")
+PROGRESS_N = re.compile(r"\[P01\] trial (\d+)/\d+ ")
 
 
 def _run_and_kill(cmd, base, after_s):
@@ -104,8 +106,17 @@ def test_ctrl_c_closes_a_valid_log_and_resume_finishes(tmp_path, example_plugin,
     assert session[-1]["event"] == "end" and session[-1]["reason"] == "interrupted"
     done_before = set(finished_trials(s))
     assert len(done_before) < len(plan.trials)
-    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120)
+    # the message names the log and the exact command that continues the session: run that one
+    assert f"the log so far is {base}" in err, err
+    line = err.splitlines()[err.splitlines().index(next(x for x in err.splitlines() if x.startswith("Continue this session"))) + 1]
+    words = shlex.split(line)
+    assert words[:2] == ["platform", "run"] and words[-1] == "--resume" and "--participant" in words, line
+    r = subprocess.run(platform_cmd + words[1:], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+    # counted from 1, as the progress lines are: the first line after resuming is the trial announced
+    first = min(t.index for t in plan.trials if t.index not in done_before)
+    assert f"resuming at trial {first + 1}/{len(plan.trials)}" in r.stderr, r.stderr
+    assert PROGRESS_N.search(r.stderr).group(1) == str(first + 1), r.stderr
     part2 = salvage(existing_parts(base)[-1][1])
     assert set(finished_trials(part2)) == {t.index for t in plan.trials} - done_before
     assert not any(p.name.endswith(".torn") for p in base.parent.iterdir()), "a complete log needs no repair"

@@ -10,6 +10,7 @@ import jsonschema
 import pytest
 from mcap.reader import make_reader
 
+from motorlab.logging.reader import salvage
 from motorlab.protocol import ledger_path, load_protocol, output_path, participants, plan_session
 
 
@@ -122,3 +123,25 @@ def test_out_that_is_a_file_is_bad_input(small_run, platform_cmd, tmp_path):
     blocker.write_text("")
     r = subprocess.run(platform_cmd + ["run", str(proto), "--out", str(blocker)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--out" in r.stderr and str(blocker) in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_trial_without_an_activator_hit_is_not_started_and_left_for_resume(tmp_path, example_plugin, platform_cmd, data_root):
+    """activator_timeout_s bounds the wait; activator_repeats retries; --resume runs the trial again."""
+    import shlex
+
+    proto = data_root / "swinging_no_activator.yaml"
+    r = subprocess.run(platform_cmd + ["run", str(proto), "--out", str(tmp_path), "--no-realtime"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    text = " ".join(r.stderr.split())  # the progress console wraps long lines
+    line = "[P01] trial 1/1 P01/main/r1/c-default/t001: not started: no hit on the activator within activator_timeout_s = 0.3 s"
+    assert text.count(line) == 2 and text.count("[P01] trial") == 2, r.stderr
+    assert "0 of 1 trials finished" in r.stdout and "1 trial(s) not started" in r.stdout, r.stdout
+    log = tmp_path / "swing_no_activator" / "P01.mcap"
+    events = [m for _, _, m in salvage(log).decoded("/trial")]
+    assert [e["event"] for e in events].count("not_started") == 2 and not any(e["event"] == "end" for e in events)
+    again = shlex.split(next(x for x in r.stdout.splitlines() if x.startswith("  platform run ")))
+    assert again[-1] == "--resume"
+    r2 = subprocess.run(platform_cmd + again[1:], capture_output=True, text=True, timeout=120)
+    assert r2.returncode == 0, r2.stderr
+    assert "resuming at trial 1/1 (0 of 1 finished)" in r2.stderr, r2.stderr

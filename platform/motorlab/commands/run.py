@@ -194,14 +194,14 @@ def run(args) -> int:
             with bar:
                 result = SessionRunner(cfg, on_trial=progress).run()
         except KeyboardInterrupt:
-            err.print(interrupted_message(args, pid, path))
+            print(interrupted_message(args, pid, path), file=sys.stderr, flush=True)  # unwrapped: to copy and paste
             raise
         outcomes = read_outcomes([Path(p) for p in earlier]) if earlier else {}
         out.print(summary_table(pid, trials, result, outcomes))
         unstarted = sorted({r.index for r in result.trials} - {r.index for r in result.trials if r.status != "not_started"})
         if unstarted:
             out.print(f"{pid}: {len(unstarted)} trial(s) not started (no activator hit in time): "
-                      + ", ".join(str(i + 1) for i in unstarted) + f"; run them with:\n  {resume_command(args, pid)}")
+                      + ", ".join(str(i + 1) for i in unstarted) + f"; run them with:\n  {resume_command(args, pid)}", soft_wrap=True)
         drop = f"{result.dropped} of {result.frames} frames dropped ({100 * result.dropped / max(result.frames, 1):.2f} %)"
         for line in describe_latency(result.latency, float(disp.fps)):
             out.print(f"{pid}: {line}")
