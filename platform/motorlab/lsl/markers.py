@@ -27,7 +27,8 @@ from typing import Any
 from .clock import LslClockMap, import_pylsl
 
 MARKER_EVENTS = ("session_start", "trial_start", "motion_start", "hit", "plate_departure", "trial_end", "session_end")
-_TRIAL_EVENTS = {"prepare": "trial_start", "motion_start": "motion_start", "end": "trial_end", "aborted": "trial_end"}
+_TRIAL_EVENTS = {"prepare": "trial_start", "motion_start": "motion_start", "end": "trial_end", "aborted": "trial_end",
+                 "not_started": "trial_end"}  # no activator hit in time: the attempt ends, end_reason says so
 
 
 def stream_name(study: str) -> str:
@@ -81,7 +82,7 @@ class MarkerOutlet:
             self._down[index] = set()
         elif event == "trial_end":
             outcome = msg.get("outcome") or {}
-            details["end_reason"] = outcome.get("end_reason") if msg["event"] == "end" else "aborted"
+            details["end_reason"] = outcome.get("end_reason") if msg["event"] == "end" else msg["event"]  # aborted | not_started
             self._t0_ns.pop(index, None)
             self._down.pop(index, None)
         self.push(event, index, t_ns, **details)
