@@ -204,6 +204,7 @@ def check_target(target: Any, params: dict[str, Any] | None = None, seed: int = 
 
     # Rendering.
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # a conformance report, not pygame's banner
     import pygame
 
     surf = pygame.Surface(surface_size)

@@ -155,7 +155,7 @@ def test_deleting_a_key_either_loads_or_names_the_missing_key(path):
     result = outcome(_dump(tree))
     if isinstance(result, ProtocolError):
         text = str(result)
-        assert ("missing required key" in text or "should have at least" in text or "either 'ids" in text
+        assert ("missing required key" in text or "too few items" in text or "either 'ids" in text
                 or "exactly one" in text or "not finite" in text or "must contain" in text), text
 
 

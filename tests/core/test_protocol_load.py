@@ -94,7 +94,10 @@ def test_every_error_is_reported_at_once_with_line_path_value_and_valid_choices(
     assert set(by_path) == {"display.fps", "trial.timeout_s", "trial.end_condition", "blocks[1].order",
                             "blocks[1].conditions[2].params.bb1", "blocks[1].conditions[2].params.b2"}, str(err)
     assert by_path["display.fps"].line == line_of(text, "fps: 0")
-    assert "greater than or equal to 1" in by_path["display.fps"].message and "0" in by_path["display.fps"].message
+    # one style for schema and plugin errors: what is wrong, the value with its type, valid: ...
+    assert by_path["display.fps"].message == "below the minimum: got 0 (an integer)"
+    assert by_path["display.fps"].valid == "an integer >= 1 and <= 480"
+    assert by_path["trial.timeout_s"].valid == "a finite number > 0 and <= 600 (s)"
     assert by_path["trial.timeout_s"].line == line_of(text, "timeout_s: -3")
     ec = by_path["trial.end_condition"]
     assert "did you mean 'all_down'" in ec.message and "timeout" in ec.valid
@@ -103,7 +106,9 @@ def test_every_error_is_reported_at_once_with_line_path_value_and_valid_choices(
     assert bb1.line == line_of(text, "bb1: 3.0") and "did you mean 'b1'" in bb1.message
     assert "shot_to_departure_s" in bb1.valid
     b2 = by_path["blocks[1].conditions[2].params.b2"]
-    assert "below the minimum" in b2.message and "-1.0" in b2.message and ">= 0" in b2.valid
+    assert b2.message == "below the minimum: got -1.0 (a number)" and ">= 0" in b2.valid
+    assert b2.context == "block main, condition high-damping"  # the names behind the indices
+    assert "blocks[1].conditions[2].params.b2 (block main, condition high-damping): below the minimum" in str(err)
     # the whole message lists them, sorted by line
     lines = [int(m.group(1)) for m in re.finditer(r"p\.yaml:(\d+):", str(err))]
     assert lines == sorted(lines) and len(lines) == 6
@@ -289,3 +294,33 @@ def test_integers_too_large_for_a_float_are_errors_not_crashes():
 def test_output_templates_that_would_fail_when_filled_in_are_refused(template):
     err = errors_of(PILOT_TEXT.replace('"runs/{study}/{participant}/session-{session}.mcap"', repr(template)))
     assert any(i.path == "output" for i in err.issues), str(err)
+
+
+def test_a_schema_error_does_not_hide_the_cross_field_errors():
+    """Issue 11: an unknown key and a misspelt block name in counterbalance.blocks, reported together."""
+    text = (PILOT_TEXT.replace("  iti_s: 1.0", "  iti_s: 1.0\n  itti_s: 2.0")
+            .replace("method: fixed ", "method: latin_square\n  blocks: [practice, mian]  "))
+    err = errors_of(text)
+    by_path = {i.path: i for i in err.issues}
+    assert set(by_path) == {"trial.itti_s", "counterbalance.blocks[1]"}, str(err)
+    assert "no block named 'mian' (did you mean 'main'?)" in by_path["counterbalance.blocks[1]"].message
+    assert by_path["counterbalance.blocks[1]"].valid == "practice, main"
+    assert by_path["counterbalance.blocks[1]"].line == line_of(text, "blocks: [practice, mian]")
+
+
+@pytest.mark.parametrize("template", ["../../../../x/{participant}.mcap", "runs/../../{participant}.mcap",
+                                      "/tmp/x/{participant}.mcap", "~/x/{participant}.mcap"])
+def test_an_output_template_that_leaves_the_out_folder_is_refused(template):
+    err = errors_of(PILOT_TEXT.replace('"runs/{study}/{participant}/session-{session}.mcap"', repr(template)))
+    (issue,) = [i for i in err.issues if i.path == "output"]
+    assert "--out" in issue.message and repr(template) in issue.message and "a relative path" in issue.valid
+
+
+def test_output_path_never_leaves_the_base_folder_even_for_a_model_built_in_code(tmp_path):
+    from motorlab.protocol import output_path
+
+    p = load_text(PILOT_TEXT)
+    assert output_path(p, "P01", 1, tmp_path) == tmp_path / "runs" / "pilot" / "P01" / "session-1.mcap"
+    escaping = p.model_copy(update={"output": "../{participant}.mcap"})
+    with pytest.raises(BadInput, match="outside the --out folder"):
+        output_path(escaping, "P01", 1, tmp_path)

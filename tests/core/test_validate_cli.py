@@ -97,8 +97,8 @@ def test_cli_in_process_reports_every_problem_with_did_you_mean(tmp_path, capsys
     assert main(["validate", str(path)]) == 2
     err = capsys.readouterr().err
     assert "3 problems" in err
-    assert "did you mean 'repetitions'" in err and "did you mean 'simulated_rig'" in err and "b2: below the minimum" in err
-    assert re.search(r"many\.yaml:\d+:\d+: blocks\[0\]\.repetitons: unknown key", err)
+    assert "did you mean 'repetitions'" in err and "did you mean 'simulated_rig'" in err and "b2 (block main, condition high-damping): below the minimum" in err
+    assert re.search(r"many\.yaml:\d+:\d+: blocks\[0\]\.repetitons \(block practice\): unknown key", err)
 
 
 def test_cli_in_process_pilot_summary(capsys, fake_plugins):
@@ -131,3 +131,16 @@ def test_cli_in_process_fuzz_never_crashes(tmp_path, capsys, fake_plugins, data)
     assert main(["validate", str(path)]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and "fz.yaml:" in err
+
+
+def test_validate_warns_when_participants_do_not_fill_the_latin_square(tmp_path, capsys, fake_plugins):
+    # lab.yaml: 2 counterbalanced blocks -> 2 orders; 3 participants cannot use them equally often
+    text = LAB.read_text().replace("ids: [P01, P02, P03, P04]", "ids: [P01, P02, P03]")
+    text = "\n".join(x for x in text.splitlines() if "calibration: calibration" not in x)
+    path = write(tmp_path, "lab3.yaml", text.encode())
+    assert main(["validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "warning       3 participants is not a multiple of the 2 block orders" in out and "(2 or 4 participants" in out
+    balanced = write(tmp_path, "lab4.yaml", text.replace("ids: [P01, P02, P03]", "ids: [P01, P02, P03, P04]").encode())
+    assert main(["validate", str(balanced)]) == 0
+    assert "warning" not in capsys.readouterr().out

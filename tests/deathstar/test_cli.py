@@ -101,3 +101,15 @@ def test_simulate_sweep_map(tmp_path, capsys):
     assert main(["simulate-sweep", "map", "-o", str(fig), "--from", "0.1", "--to", "1.0", "--step", "0.1", "--t-end", "4"]) == 0
     assert fig.read_bytes()[:4] == b"\x89PNG"
     assert main(["simulate-sweep", "map", "-o", str(tmp_path / "x.jpg")]) == 2
+
+
+@pytest.mark.parametrize("extra, needle", [([], "no display: SDL chose its 'dummy' video driver"),
+                                           (["--hit", "9@x"], "--hit '9@x': not PLATE@T"),
+                                           (["--size", "big"], "--size 'big': not WIDTHxHEIGHT")])
+def test_screenshot_without_a_display_or_with_bad_options_exits_2_and_saves_nothing(tmp_path, extra, needle):
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
+    out = tmp_path / "shot.png"
+    r = subprocess.run([sys.executable, "-m", "deathstar.screenshot", str(out), *extra], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and needle in " ".join(r.stderr.split()), r.stderr
+    assert "Traceback" not in r.stderr and "pygame-ce" not in r.stdout and not out.exists()

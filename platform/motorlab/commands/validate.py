@@ -27,7 +27,7 @@ def _minutes(seconds: float) -> str:
 def run(args) -> int:
     # Imported here so `platform --help` stays fast.
     from ..protocol import load_protocol, participants, plan_session
-    from ..protocol.counterbalance import counterbalanced_blocks, full_order, orders as design_orders
+    from ..protocol.counterbalance import balance_warning, counterbalanced_blocks, full_order, orders as design_orders
 
     protocol = load_protocol(args.protocol)
     people = participants(protocol)
@@ -53,4 +53,7 @@ def run(args) -> int:
           + (" ..." if len(orders) > 4 else ""))
     print(f"  trials        {len(plan.trials)} per session")
     print(f"  duration      at most ~{_minutes(plan.estimated_duration_s())} per session (every activator wait and trial to its timeout)")
+    warning = balance_warning(protocol, len(people))
+    if warning:
+        print(f"  warning       {warning}")
     return 0

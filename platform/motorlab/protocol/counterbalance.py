@@ -62,6 +62,19 @@ def orders(protocol: Protocol) -> list[list[str]]:
     return [names]
 
 
+def balance_warning(protocol: Protocol, n_participants: int) -> str | None:
+    """Why the design is unbalanced (participants not a multiple of the block orders), or None."""
+    if protocol.counterbalance.method != "latin_square" or len(counterbalanced_blocks(protocol)) < 2:
+        return None
+    k = len(orders(protocol))
+    if n_participants % k == 0:
+        return None
+    lo, hi = (n_participants // k) * k, (n_participants // k + 1) * k
+    fix = f"{lo} or {hi}" if lo else str(hi)
+    return (f"{n_participants} participants is not a multiple of the {k} block orders of the Latin square: "
+            f"the orders are not used equally often, so order effects do not cancel ({fix} participants would balance it)")
+
+
 def full_order(protocol: Protocol, arranged: list[str]) -> list[str]:
     """The file's block order with the counterbalanced blocks' positions refilled."""
     cbset = set(counterbalanced_blocks(protocol))

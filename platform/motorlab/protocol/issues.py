@@ -32,6 +32,21 @@ def short_repr(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def type_word(value: Any) -> str:
+    """How a YAML reader would name the type of ``value``."""
+    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean", type(None): "null",
+            int: "an integer", float: "a number"}.get(type(value), type(value).__name__)
+
+
+def got(value: Any) -> str:
+    """The bad value and its type, in every message: "got '2' (a string)"."""
+    if isinstance(value, list):
+        return f"got a list of {len(value)} item{'s' if len(value) != 1 else ''}"
+    if isinstance(value, dict):
+        return f"got {type_word(value)}"
+    return f"got {short_repr(value)} ({type_word(value)})"
+
+
 @dataclass(frozen=True)
 class Issue:
     """One problem: where (file, 1-based line/column, field path), what, and what would be valid."""
@@ -42,10 +57,12 @@ class Issue:
     path: str
     message: str
     valid: str = ""
+    context: str = ""  # names for the indices in the path: "block main, condition high-damping"
 
     def __str__(self) -> str:
         where = f"{self.file}:{self.line}:{self.column}"
-        field = f" {self.path}:" if self.path else ""
+        named = f" ({self.context})" if self.context else ""
+        field = f" {self.path}{named}:" if self.path else ""
         valid = f"; valid: {self.valid}" if self.valid else ""
         return f"{where}:{field} {self.message}{valid}"
 

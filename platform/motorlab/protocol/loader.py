@@ -12,6 +12,7 @@ import json
 import math
 import re
 import string
+import types
 import typing
 from pathlib import Path
 from typing import Any
@@ -21,8 +22,8 @@ from pydantic import BaseModel, ValidationError
 from .. import registry
 from ..errors import BadInput
 from . import yamlsafe
-from .issues import Issue, ProtocolError, format_path, short_repr
-from .models import BREAK_FIELDS, OUTPUT_FIELDS, Protocol
+from .issues import Issue, ProtocolError, format_path, got, short_repr, type_word
+from .models import BREAK_FIELDS, DEFAULT_OUTPUT, OUTPUT_FIELDS, Protocol
 # A session of 20 000 trials already lasts days; more is a typo (or a file built to exhaust memory).
 MAX_TRIALS_PER_SESSION = 20_000
 
@@ -72,15 +73,14 @@ def load_protocol_bytes(data: bytes, label: str = "<protocol>", base_dir: Path |
 
     checker = _Checker(label, root, base_dir, resolver)
     checker.issues.extend(issues)
-    plain = root.to_plain()
+    plain = checker.plain
     model = None
     try:
         model = Protocol.model_validate(plain)
     except ValidationError as exc:
         checker.schema_errors(exc)
     declared = checker.plugins(plain)
-    if model is not None:
-        checker.cross_fields(model)
+    checker.cross_fields(plain)  # on the plain data: reported even when the schema found problems too
     checker.non_finite(root, (), set(), {(i.line, i.column) for i in checker.issues})
     if checker.issues:
         raise ProtocolError(label, sorted(checker.issues, key=lambda i: (i.line, i.column)))
@@ -93,43 +93,45 @@ def load_protocol_bytes(data: bytes, label: str = "<protocol>", base_dir: Path |
 class _Checker:
     def __init__(self, label: str, root: yamlsafe.Node, base_dir: Path, resolver: Resolver):
         self.label, self.root, self.base_dir, self.resolver = label, root, base_dir, resolver
+        self.plain: Any = root.to_plain()
         self.issues: list[Issue] = []
 
     def add(self, loc: tuple[Any, ...], message: str, valid: str = "", at_key: bool = False) -> None:
         node = yamlsafe.locate_key(self.root, loc) if at_key else yamlsafe.locate(self.root, loc)[0]
-        self.issues.append(Issue(self.label, node.line, node.column, format_path(loc), message, valid))
+        self.issues.append(Issue(self.label, node.line, node.column, format_path(loc), message, valid,
+                                 _context(self.plain, loc)))
 
     # -- schema ---------------------------------------------------------------
     def schema_errors(self, exc: ValidationError) -> None:
+        """pydantic's errors in the plugin parameters' style: what is wrong, the value and its
+        type, and ``valid: ...`` from the field's own declaration (pydantic speaks Python;
+        researchers read YAML)."""
         for err in exc.errors(include_url=False):
             loc = tuple(err["loc"])
             kind = err["type"]
+            value = err.get("input")
             if kind == "extra_forbidden":
                 fields = _fields_at(loc[:-1])
                 self.add(loc, f"unknown key {loc[-1]!r}{registry.did_you_mean(loc[-1], fields)}",
-                         "keys here: " + ", ".join(fields), at_key=True)
+                         ", ".join(fields), at_key=True)
             elif kind == "missing":
                 self.add(loc, f"missing required key {loc[-1]!r}", "see docs/protocols.md")
-            else:
+            elif kind == "literal_error":
+                choices = re.findall(r"'([^']*)'", err.get("ctx", {}).get("expected", ""))
+                self.add(loc, f"invalid choice: {got(value)}{registry.did_you_mean(str(value), choices)}", ", ".join(choices))
+            elif kind == "string_pattern_mismatch":
+                self.add(loc, f"invalid name: {got(value)}",
+                         "1-64 characters: letters, digits, '_', '.', '-' (starting with a letter or digit)")
+            elif kind in _SCHEMA_WORDS:
+                msg = f"{_SCHEMA_WORDS[kind]}: {got(value)}"
+                if kind == "string_type":  # YAML reads no/yes/on/off/~ and digits as non-text
+                    msg += "; put it in quotes if you mean the text"
+                self.add(loc, msg, _valid_for(loc))
+            else:  # a model's own rule (its message says what to do) or a rare pydantic error
                 msg = err["msg"].removeprefix("Value error, ")
-                # pydantic speaks Python; researchers read YAML.
-                msg = re.sub(r"a valid dictionary( or instance of \w+)?", "a mapping (key: value lines)", msg)
-                msg = msg.replace("a valid list", "a list ([a, b] or '- ' lines)")
-                valid = ""
-                if kind == "literal_error":
-                    choices = re.findall(r"'([^']*)'", err.get("ctx", {}).get("expected", ""))
-                    msg = f"invalid choice {short_repr(err['input'])}{registry.did_you_mean(str(err['input']), choices)}"
-                    valid = ", ".join(choices)
-                elif kind == "string_pattern_mismatch":
-                    msg = f"invalid name {short_repr(err['input'])}"
-                    valid = "1-64 characters: letters, digits, '_', '.', '-' (starting with a letter or digit)"
-                elif kind not in ("value_error",) and not isinstance(err["input"], (dict, list)):
-                    msg += f" (got {short_repr(err['input'])})"
-                    if kind == "string_type":  # YAML reads no/yes/on/off/~ and digits as non-text
-                        msg += "; put it in quotes if you mean the text"
-                elif kind in ("model_type", "dict_type", "list_type"):
-                    msg += f" (got {_type_word(err['input'])})"
-                self.add(loc, msg, valid)
+                if kind != "value_error":
+                    msg += f": {got(value)}"
+                self.add(loc, msg, _valid_for(loc) if kind != "value_error" else "")
 
     # -- plugins --------------------------------------------------------------
     def _declared(self, kind: str, name: Any, loc: tuple[Any, ...]) -> Declared | None:
@@ -188,45 +190,70 @@ class _Checker:
             self.add(loc, f"calibration file {path} is not readable JSON: {exc}", "a JSON object")
             return
         if not isinstance(content, dict):
-            self.add(loc, f"calibration file {path} holds {_type_word(content)}, not a JSON object", "a JSON object")
+            self.add(loc, f"calibration file {path} holds {type_word(content)}, not a JSON object", "a JSON object")
 
     # -- cross-field ----------------------------------------------------------
-    def cross_fields(self, p: Protocol) -> None:
-        names = [b.name for b in p.blocks]
+    def cross_fields(self, plain: dict[str, Any]) -> None:
+        """Rules across fields, on the plain YAML data: whatever else is wrong, these are checked
+        wherever the values they need are usable (wrong types are the schema's to report)."""
+        blocks = _list(plain.get("blocks"))
+        names = [_text(b, "name") for b in blocks]
         for i, n in enumerate(names):
-            if n in names[:i]:
+            if n is not None and n in names[:i]:
                 self.add(("blocks", i, "name"), f"block name {n!r} is used twice", "unique block names")
-        for bi, b in enumerate(p.blocks):
-            cn = [c.name for c in b.conditions]
+        for bi, b in enumerate(blocks):
+            cn = [_text(c, "name") for c in _list(b.get("conditions") if isinstance(b, dict) else None)]
             for ci, n in enumerate(cn):
-                if n in cn[:ci]:
+                if n is not None and n in cn[:ci]:
                     self.add(("blocks", bi, "conditions", ci, "name"),
-                             f"condition name {n!r} is used twice in block {b.name!r}", "unique condition names")
-        plugins = [s.plugin for s in p.sensors]
+                             f"condition name {n!r} is used twice in block {names[bi]!r}", "unique condition names")
+        plugins = [_text(sen, "plugin") for sen in _list(plain.get("sensors"))]
         for si, n in enumerate(plugins):
-            if n in plugins[:si]:
+            if n is not None and n in plugins[:si]:
                 self.add(("sensors", si, "plugin"), f"sensor {n!r} is listed twice", "each sensor plugin once")
-        cb = p.counterbalance
-        if cb.blocks is not None:
-            for i, n in enumerate(cb.blocks):
-                if n not in names:
-                    self.add(("counterbalance", "blocks", i), f"no block named {n!r}{registry.did_you_mean(n, names)}",
-                             ", ".join(names))
-                elif n in cb.blocks[:i]:
+        cb = plain.get("counterbalance")
+        cb = cb if isinstance(cb, dict) else {}
+        known = [n for n in names if n is not None]
+        if isinstance(cb.get("blocks"), list):
+            listed = cb["blocks"]
+            for i, n in enumerate(listed):
+                if not isinstance(n, str):
+                    continue
+                if n not in known:
+                    self.add(("counterbalance", "blocks", i), f"no block named {n!r}{registry.did_you_mean(n, known)}",
+                             ", ".join(known))
+                elif n in listed[:i]:
                     self.add(("counterbalance", "blocks", i), f"block {n!r} is listed twice", "each block once")
-            if cb.method == "fixed":
+            if cb.get("method", "fixed") == "fixed":
                 self.add(("counterbalance", "blocks"), "'blocks' has no effect with method 'fixed'",
                          "method latin_square or random, or remove 'blocks'")
-        n_trials = sum(b.repetitions * sum(c.weight for c in b.conditions) for b in p.blocks)
+        n_trials = sum(_count(b, "repetitions") * sum(_count(c, "weight") for c in _list(b.get("conditions"), [{}]))
+                       for b in blocks if isinstance(b, dict))
         if n_trials > MAX_TRIALS_PER_SESSION:
             self.add(("blocks",), f"{n_trials} trials per session (repetitions x weights, summed over blocks)",
                      f"at most {MAX_TRIALS_PER_SESSION}")
-        self._template(p.output, ("output",), OUTPUT_FIELDS, required=("participant",))
-        if not p.output.endswith(".mcap"):
-            self.add(("output",), f"output file must end in '.mcap': got {short_repr(p.output)}",
-                     "e.g. " + "runs/{study}/{participant}/session-{session}.mcap")
-        if p.screens.between_blocks is not None:
-            self._template(p.screens.between_blocks.text, ("screens", "between_blocks", "text"), BREAK_FIELDS)
+        output = plain.get("output", DEFAULT_OUTPUT)
+        if isinstance(output, str):
+            self._template(output, ("output",), OUTPUT_FIELDS, required=("participant",))
+            if not output.endswith(".mcap"):
+                self.add(("output",), f"output file must end in '.mcap': {got(output)}",
+                         "e.g. " + DEFAULT_OUTPUT)
+            self._stays_under_out(output)
+        screens = plain.get("screens")
+        between = screens.get("between_blocks") if isinstance(screens, dict) else None
+        if isinstance(between, dict) and isinstance(between.get("text"), str):
+            self._template(between["text"], ("screens", "between_blocks", "text"), BREAK_FIELDS)
+
+    def _stays_under_out(self, output: str) -> None:
+        """Logs stay under --out: a protocol received from elsewhere must not place them anywhere."""
+        parts = Path(output).parts
+        if Path(output).is_absolute() or output.startswith("~"):
+            self.add(("output",), f"output is an absolute path, {got(output)}; logs must stay under "
+                     "the folder given by --out (default: the current folder)", "a relative path, e.g. " + DEFAULT_OUTPUT)
+        elif ".." in parts:
+            self.add(("output",), f"output leaves the --out folder through '..', {got(output)}; logs must stay under "
+                     "the folder given by --out (default: the current folder)",
+                     "a relative path without '..' segments, e.g. " + DEFAULT_OUTPUT)
 
     def _template(self, text: str, loc: tuple[Any, ...], allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> None:
         valid = ", ".join("{" + a + "}" for a in allowed)
@@ -256,7 +283,8 @@ class _Checker:
         if node.kind == "scalar":
             if isinstance(node.value, float) and not math.isfinite(node.value) and (node.line, node.column) not in reported:
                 self.issues.append(Issue(self.label, node.line, node.column, format_path(loc),
-                                         f"{node.raw} is not a finite number", "a finite number"))
+                                         f"not a finite number: got {node.raw} (a number)", "a finite number",
+                                         _context(self.plain, loc)))
         elif node.kind == "seq":
             for i, child in enumerate(node.items):
                 self.non_finite(child, loc + (i,), seen, reported)
@@ -265,9 +293,77 @@ class _Checker:
                 self.non_finite(child, loc + (k,), seen, reported)
 
 
-def _type_word(value: Any) -> str:
-    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean", type(None): "null",
-            int: "an integer", float: "a number"}.get(type(value), type(value).__name__)
+def _list(value: Any, default: list | None = None) -> list:
+    """A YAML list as given, else ``default`` (a wrong type is reported by the schema)."""
+    return value if isinstance(value, list) else (default if default is not None else [])
+
+
+def _text(mapping: Any, key: str) -> str | None:
+    value = mapping.get(key) if isinstance(mapping, dict) else None
+    return value if isinstance(value, str) else None
+
+
+def _count(mapping: Any, key: str) -> int:
+    """repetitions / weight as given, 1 (their default) when absent or unusable."""
+    value = mapping.get(key, 1) if isinstance(mapping, dict) else 1
+    return value if isinstance(value, int) and not isinstance(value, bool) and value >= 1 else 1
+
+
+_SCHEMA_WORDS = {
+    "int_type": "not an integer", "int_parsing": "not an integer", "int_from_float": "not a whole number",
+    "float_type": "not a number", "float_parsing": "not a number", "finite_number": "not a finite number",
+    "bool_type": "not true or false", "bool_parsing": "not true or false", "string_type": "not text",
+    "greater_than_equal": "below the minimum", "greater_than": "below the minimum",
+    "less_than_equal": "above the maximum", "less_than": "above the maximum",
+    "too_short": "too few items", "too_long": "too many items",
+    "string_too_short": "too short", "string_too_long": "too long",
+    "dict_type": "not a mapping (key: value lines)", "model_type": "not a mapping (key: value lines)",
+    "model_attributes_type": "not a mapping (key: value lines)", "list_type": "not a list ([a, b] or '- ' lines)",
+}
+_BOUNDS = (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<"))
+
+
+def _valid_for(loc: tuple[Any, ...]) -> str:
+    """What the schema accepts at ``loc``, from the field's declaration: "a finite number > 0 and <= 600 (s)"."""
+    if not loc or not isinstance(loc[-1], str):
+        return ""
+    model = _model_at(loc[:-1])
+    field = model.model_fields.get(loc[-1]) if model is not None else None
+    if field is None:
+        return ""
+    ann = field.annotation
+    union = typing.get_origin(ann) in (typing.Union, types.UnionType)
+    kinds = [a for a in (typing.get_args(ann) if union else (ann,)) if a is not type(None)]
+    kind = kinds[0] if kinds else None
+    base = typing.get_origin(kind) or kind
+    word = {int: "an integer", float: "a finite number", bool: "true or false", str: "text", list: "a list"}.get(base)
+    if word is None:
+        return "a mapping (key: value lines)" if isinstance(kind, type) and issubclass(kind, BaseModel) else ""
+    bounds = [f"{sym} {getattr(m, attr)}" for m in field.metadata for attr, sym in _BOUNDS if hasattr(m, attr)]
+    sizes = [getattr(m, a) for m in field.metadata for a in ("min_length", "max_length") if getattr(m, a, None) is not None]
+    text = word + (" " + " and ".join(bounds) if bounds else "")
+    if base in (list, str) and len(sizes) == 2:
+        text += f" of {sizes[0]}-{sizes[1]} {'items' if base is list else 'characters'}"
+    if loc[-1].endswith("_s"):
+        text += " (s)"
+    return text
+
+
+def _context(plain: Any, loc: tuple[Any, ...]) -> str:
+    """The names behind the indices of a path: blocks[1].conditions[2] -> "block main, condition high-damping"."""
+    names = []
+    node = plain
+    for prev, part in zip(("",) + loc, loc):
+        node = node.get(part) if isinstance(node, dict) and not isinstance(part, int) else (
+            node[part] if isinstance(node, list) and isinstance(part, int) and part < len(node) else None)
+        if isinstance(part, int) and isinstance(node, dict):
+            label = {"blocks": "block", "conditions": "condition", "sensors": "sensor"}.get(prev)
+            name = node.get("plugin" if prev == "sensors" else "name")
+            if label and isinstance(name, str):
+                names.append(f"{label} {name}")
+        if node is None:
+            break
+    return ", ".join(names)
 
 
 def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:

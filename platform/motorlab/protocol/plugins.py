@@ -15,7 +15,7 @@ from typing import Any, Callable, Mapping
 from .. import registry
 from ..api import Param
 from ..errors import BadInput
-from .issues import short_repr
+from .issues import got, short_repr
 
 Resolver = Callable[[str, str], Any]
 # (field path, message, valid choices); the loader adds file:line:column.
@@ -72,7 +72,7 @@ def check_values(decl: Declared, given: Any, loc: tuple[Any, ...], report: Repor
             if not path.is_file():
                 reason = f"file not found ({path})"
         if reason is not None:
-            report(loc + (key,), f"{reason}: got {short_repr(value)}", p.describe_valid())
+            report(loc + (key,), f"{reason}: {got(value)}", p.describe_valid())
 
 
 def resolve_values(decl: Declared, *layers: Mapping[str, Any] | None, base_dir: Path | None = None) -> dict[str, Any]:

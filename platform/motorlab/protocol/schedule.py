@@ -14,7 +14,7 @@ from typing import Any, Union
 from .. import registry
 from ..errors import BadInput
 from .counterbalance import assign_order
-from .models import DEFAULT_ACTIVATOR_TIMEOUT_S, Block, Protocol, ScreenSpec
+from .models import DEFAULT_ACTIVATOR_TIMEOUT_S, DEFAULT_OUTPUT, Block, Protocol, ScreenSpec
 from .plugins import Declared, Resolver, declaration, default_resolver, resolve_values
 from .seeds import derive_seed, rng
 
@@ -106,9 +106,15 @@ def participants(protocol: Protocol) -> list[str]:
 
 
 def output_path(protocol: Protocol, participant: str, session: int = 1, base_dir: str | Path | None = None) -> Path:
-    """Where a session's log goes: the protocol's ``output`` template, under ``base_dir`` if relative."""
+    """Where a session's log goes: the protocol's ``output`` template, under ``base_dir``.
+
+    The loader refuses templates that are absolute or contain '..'; this checks
+    the filled-in path again, so a log can never land outside ``base_dir``."""
     rel = Path(protocol.output.format(study=protocol.study, participant=participant, session=session))
-    return rel if rel.is_absolute() or base_dir is None else Path(base_dir) / rel
+    if rel.is_absolute() or ".." in rel.parts:
+        raise BadInput(f"output {protocol.output!r} gives {rel}, outside the --out folder; "
+                       "valid: a relative path without '..' segments, e.g. " + DEFAULT_OUTPUT)
+    return rel if base_dir is None else Path(base_dir) / rel
 
 
 def ledger_path(protocol: Protocol, base_dir: str | Path | None = None) -> Path:

@@ -98,7 +98,7 @@ def run(args) -> int:
     })
     print(f"latency_s {res.latency_s:.4f} (round trip {res.round_trip_s:.4f} s; per flash p5 {res.p5_s:.4f}, "
           f"p95 {res.p95_s:.4f}; n {res.n}, {res.n_partial} mid-exposure); dropped frames {res.dropped_fraction:.1%}; "
-          f"simulated rig, injected round trip {args.latency:.4f} s; {time.perf_counter() - t0:.2f} s")
+          f"simulated rig, injected round trip {args.latency:.4f} s; the measurement took {time.perf_counter() - t0:.2f} s")
     _write(out, args.out)
     return 0
 
