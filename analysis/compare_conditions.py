@@ -16,13 +16,13 @@
 #
 # Pools every session log of a study, keeps the experimental (non-practice)
 # trials, and compares conditions within participants: completion, hit
-# rate, total time and splits. The logs are `$MOTORLAB_LOGS` (files or
+# rate, motion time (from the start of motion, so that delay conditions
+# compare fairly) and splits. The logs are `$MOTORLAB_LOGS` (files or
 # directories, separated by `:`) if set, else every `.mcap` under `runs/`.
 
 # %%
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from motorlab_analysis import figures, load_session
 from motorlab_analysis.loader import logs_from_env
@@ -57,44 +57,39 @@ print(f"trials: {len(trials_all)} in all, {len(experimental)} experimental, "
 # %%
 per_participant = aggregate(experimental, by=("participant", "condition"))
 print(per_participant[["participant", "condition", "n_trials", "n_completed", "hit_rate",
-                       "mean_total_time_s", "mean_split_s"]].to_string(index=False))
+                       "mean_motion_time_s", "mean_split_s"]].to_string(index=False))
 
 # %% [markdown]
 # ## Per condition, pooled over participants
 
 # %%
 per_condition = aggregate(experimental, by=("condition",))
-print(per_condition[["condition", "n_trials", "completion_rate", "hit_rate", "mean_total_time_s",
-                     "median_total_time_s", "mean_split_s"]].to_string(index=False))
+print(per_condition[["condition", "n_trials", "completion_rate", "hit_rate", "mean_motion_time_s",
+                     "mean_total_time_s", "mean_split_s"]].to_string(index=False))
 
 # %% [markdown]
-# ## Within-participant differences in total time
-# Each participant's mean total time per condition; for every pair of
-# conditions, a paired t-test on those means over the participants who have
-# both (needs at least two), with Holm-adjusted p-values for the number of pairs.
+# ## Within-participant differences in motion time
+# `total_time_s` runs from the activator hit, so it contains the activator
+# delay, which the delay conditions set on purpose: comparing it across them
+# would measure the protocol, not the shooter. `motion_time_s` runs from
+# the start of motion to the last shot, the same for every condition. For
+# each pair of conditions: the difference (a - b) with a 95 % interval and
+# d_z over participants when at least three did both, else a trial-level
+# estimate for these participants only, labelled as such
+# (`motorlab_analysis.compare`).
 
 # %%
-from itertools import combinations
+from motorlab_analysis.compare import condition_differences
 
 completed = experimental[experimental["status"] == "completed"]
-wide = completed.pivot_table(index="participant", columns="condition", values="total_time_s", aggfunc="mean")
+wide = completed.pivot_table(index="participant", columns="condition", values="motion_time_s", aggfunc="mean")
 print(wide.to_string())
-pairs = []
-for a, b in combinations(wide.columns, 2):
-    both = wide[[a, b]].dropna()
-    if len(both) >= 2:
-        test = stats.ttest_rel(both[a], both[b])
-        pairs.append({"a": a, "b": b, "n": len(both), "mean_diff_s": (both[a] - both[b]).mean(),
-                      "t": test.statistic, "p": test.pvalue})
-pairwise = pd.DataFrame(pairs)
+pairwise = condition_differences(completed, "motion_time_s")
 if len(pairwise):
-    order = pairwise["p"].argsort().to_numpy()
-    adjusted = np.minimum(1.0, np.maximum.accumulate((len(pairwise) - np.arange(len(pairwise))) * pairwise["p"].to_numpy()[order]))
-    pairwise.loc[pairwise.index[order], "p_holm"] = adjusted
     print()
     print(pairwise.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
 else:
-    print("\npaired tests need two conditions done by at least two participants")
+    print("\nno pair of conditions was done by the same participant")
 
 # %% [markdown]
 # ## Split-time distributions by condition

@@ -1,4 +1,4 @@
-"""Reader of measured-trial datasets (shared/spec/measured-data.md).
+"""Reader of measured-trial datasets (docs/spec/measured-data.md).
 
 Accepts what real tracking data looks like (noise, gross outliers, NaN gaps,
 any frame rate) without preparation, and rejects malformed datasets with a

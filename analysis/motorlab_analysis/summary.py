@@ -9,7 +9,14 @@ Definitions (shooting-sport conventions, as in the paper's Section 4):
 - a shot's *split* is the time since the previous shot, and for the first
   shot the time since the activator hit;
 - *total time* runs from the activator hit to the last shot, so it is the
-  sum of the splits (the timer of a stage stops at the last shot).
+  sum of the splits (the timer of a stage stops at the last shot). It
+  includes the activator delay: compare it only between trials with the
+  same delay;
+- *motion time* runs from the start of motion (activator hit + delay) to
+  the last shot: the measure to compare across delay conditions;
+- *departure time* runs from the first plate's departure (the measured-data
+  convention's t = 0: the star starts from rest when plate 4 leaves) to the
+  last shot, when the target logged departures (the Death Star does).
 
 A trial is ``completed`` when it logged ``end``, ``aborted`` (with the
 logged reason) when it logged ``aborted``, ``not_started`` (with the reason)
@@ -217,6 +224,9 @@ def trial_summary(data: SessionData) -> pd.DataFrame:
         row["plate_order"] = "-".join(str(int(r["plate"])) for r in s if not np.isnan(r["plate"]))
         row["first_shot_s"] = s[0]["since_activator_s"] if s else np.nan
         row["total_time_s"] = s[-1]["since_activator_s"] if s else np.nan
+        row["motion_time_s"] = _seconds(s[-1]["t_ns"], t_motion) if s else np.nan
+        departures = [float(h["departure_s"]) for h in _motion_shots(a) if not _missing(h.get("departure_s"))]
+        row["departure_time_s"] = s[-1]["t_trial"] - min(departures) if s and departures else np.nan
         row["mean_split_s"] = float(np.mean([r["split_s"] for r in s])) if s else np.nan
         for r in s:
             k = r["shot"]
@@ -280,6 +290,8 @@ def aggregate(summary: pd.DataFrame, by: Sequence[str] = DEFAULT_GROUPS) -> pd.D
             "mean_total_time_s": done["total_time_s"].mean(),
             "median_total_time_s": done["total_time_s"].median(),
             "sd_total_time_s": done["total_time_s"].std(ddof=1),
+            "mean_motion_time_s": done["motion_time_s"].mean(),
+            "mean_departure_time_s": done["departure_time_s"].mean(),
             "mean_first_shot_s": with_shots["first_shot_s"].mean(),
             "mean_split_s": with_shots["total_time_s"].sum() / with_shots["n_shots"].sum() if len(with_shots) else np.nan,
         })

@@ -1,7 +1,7 @@
 """Error types shared by every layer.
 
 `BadInput` is the one exception the CLI turns into exit code 2 with a
-one-paragraph message and no traceback (see shared/spec/cli.md).
+one-paragraph message and no traceback (see docs/spec/cli.md).
 """
 
 from __future__ import annotations

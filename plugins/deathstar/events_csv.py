@@ -1,4 +1,4 @@
-"""Reader of the ``t,plate`` events CSV (shots heard) of shared/spec/measured-data.md.
+"""Reader of the ``t,plate`` events CSV (shots heard) of docs/spec/measured-data.md.
 
 One reader for everything that takes shots from a file: ``platform simulate``
 (any shots, in any order) and the measured-dataset reader behind
@@ -34,7 +34,7 @@ def read_events(path: str | Path, strict: bool = False) -> list[tuple[float, int
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
-        raise BadInput(f"{path}: no such file; give a CSV of shots with columns t,plate (shared/spec/measured-data.md)") from None
+        raise BadInput(f"{path}: no such file; give a CSV of shots with columns t,plate (docs/spec/measured-data.md)") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise BadInput(f"{path}: cannot read it as UTF-8 text ({exc}); give a CSV with columns t,plate") from None
     # Blank lines are skipped but still counted, so line numbers match an editor's.

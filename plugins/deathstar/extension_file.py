@@ -3,7 +3,7 @@
 `platform diagnose --extension-out EXT.json` writes it (the final model:
 named, compound or discovered); `platform simulate --extension EXT.json`
 and `platform replay --extension EXT.json` read it and simulate the
-corrected model (shared/spec/cli.md). One reader and one writer, here::
+corrected model (docs/spec/cli.md). One reader and one writer, here::
 
     correction = load("EXT.json")            # BadInput naming file and field on a bad file
     params = correction.apply(StarParams())  # MeasuredParams: .star (physics), .observation
@@ -19,7 +19,7 @@ Format (version 1)::
       "fitted_on": {...}                                  # optional provenance, not applied
     }
 
-Parameters and terms are defined in shared/spec/measured-data.md; the
+Parameters and terms are defined in docs/spec/measured-data.md; the
 named causes live in :mod:`deathstar.extensions`, the terms in
 :mod:`deathstar.terms`. Force terms change the equations of motion,
 observation terms (angle and time offsets) what a camera would see.

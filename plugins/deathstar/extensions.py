@@ -1,7 +1,7 @@
 """The Death Star's model extensions: the causes `platform diagnose` can name.
 
 Each object is registered under the ``motorlab.model_extensions`` entry-point
-group (pyproject.toml). Definitions are fixed by shared/spec/measured-data.md;
+group (pyproject.toml). Definitions are fixed by docs/spec/measured-data.md;
 the physics of every one already lives in :mod:`deathstar.dynamics` as a
 ``StarParams`` field, so ``apply`` only sets fields and never touches the EOM.
 

@@ -1,7 +1,7 @@
 """The Death Star's library of model terms: what `platform diagnose` may discover beyond the named causes.
 
 Each term is one coefficient added to the baseline, in a form fixed by
-shared/spec/measured-data.md ("Beyond the named list"). Force terms act
+docs/spec/measured-data.md ("Beyond the named list"). Force terms act
 through :class:`deathstar.dynamics.StarParams` fields (the one set of
 equations in dynamics.py); observation terms through
 :class:`deathstar.measured.Observation` (the measurement, not the physics).

@@ -34,7 +34,8 @@ def test_compare_conditions_runs_to_the_end(two_sessions, tmp_path):
     out = _run("compare_conditions.py", "MOTORLAB_LOGS", str(folder), tmp_path)
     assert "compare conditions done" in out
     assert "participants: P01, P02" in out
-    assert "mean_diff_s" in out and "p_holm" in out  # two participants, two conditions: the paired test ran
+    # two participants: a trial-level estimate, told that two are too few for an inference about people
+    assert "estimate" in out and "ci_low" in out and "too few participants" in out
 
 
 def test_first_look_in_a_jupyter_kernel_on_the_newest_log_under_runs(scripted, tmp_path, monkeypatch):

@@ -40,6 +40,8 @@ def test_trial_rows_match_the_script(scripted):
             assert row[f"shot{k}_split_s"] == pytest.approx(splits[k - 1], abs=1e-8)
         assert row["total_time_s"] == pytest.approx(trial.activator_delay_s + trial.shots[-1].t_trial, abs=1e-8)
         assert row["total_time_s"] == pytest.approx(sum(splits), abs=1e-8)
+        # from motion start: the delay is not in it
+        assert row["motion_time_s"] == pytest.approx(trial.shots[-1].t_trial, abs=1e-8)
         if trial.aborted_reason:
             assert row["status"] == "aborted" and row["abort_reason"] == trial.aborted_reason
         else:

@@ -29,9 +29,15 @@ def _example_installed_from_here() -> bool:
 
 
 @pytest.fixture(scope="session")
-def example_plugin() -> str:
-    """Install examples/swinging_plate into this venv the way a third party would (pip install -e)."""
-    if not _example_installed_from_here():
+def example_plugin():
+    """examples/swinging_plate installed the way a third party would (pip install -e).
+
+    If the user installed it already (the README's `pip install -e examples/swinging_plate`),
+    that install is used and kept. Otherwise it is installed for this test session and
+    uninstalled at its end: the tests leave the user's environment as they found it.
+    """
+    installed_here = not _example_installed_from_here()
+    if installed_here:
         r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "-e", str(EXAMPLE)],
                            capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
@@ -45,7 +51,10 @@ def example_plugin() -> str:
         importlib.invalidate_caches()
     import swinging_plate  # noqa: F401  (fails loudly here, not in every test)
 
-    return "swinging_plate"
+    yield "swinging_plate"
+    if installed_here:
+        subprocess.run([sys.executable, "-m", "pip", "uninstall", "-q", "-y", "motorlab-swinging-plate"],
+                       capture_output=True, text=True)
 
 
 @pytest.fixture(scope="session")

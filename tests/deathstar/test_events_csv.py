@@ -1,4 +1,4 @@
-"""The one reader of the `t,plate` events CSV (shared/spec/measured-data.md), used by simulate and diagnose."""
+"""The one reader of the `t,plate` events CSV (docs/spec/measured-data.md), used by simulate and diagnose."""
 
 import pytest
 

@@ -51,6 +51,12 @@ def test_no_activator_hit_in_time_is_not_started_repeated_and_left_for_resume(tm
         assert 0.5 <= (e["t_ns"] - t0) / NS < 0.5 + 2 / 60  # the wait ends within a frame of the timeout
         assert "activator_timeout_s" in e["reason"]
     assert finished_trials(salvage(log)) == {}, "a trial that was not started is not finished"
+    from motorlab_analysis import load_session
+    from motorlab_analysis.summary import trial_summary
+
+    table = trial_summary(load_session([log]))
+    assert list(table["status"]) == ["not_started"] * 4 and list(table["attempt"]) == [1, 2, 1, 2]
+    assert table["abort_reason"].str.contains("activator_timeout_s").all()
 
     class Spec:
         def __init__(self, index, key, seed):

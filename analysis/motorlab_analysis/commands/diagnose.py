@@ -1,4 +1,4 @@
-"""`platform diagnose DATASET_DIR [--json REPORT.json] [--plot FIG.png]` (shared/spec/cli.md)."""
+"""`platform diagnose DATASET_DIR [--json REPORT.json] [--plot FIG.png]` (docs/spec/cli.md)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ def register(sub) -> None:
         "diagnose",
         help="name the cause of model/data mismatch in a measured dataset, fit it, report the held-out gain",
         description="Compare the baseline Death Star model with measured trials, choose among the installed "
-        "model extensions by held-out RMS, fit the chosen one and report the gain (shared/spec/measured-data.md).",
+        "model extensions by held-out RMS, fit the chosen one and report the gain (docs/spec/measured-data.md).",
     )
     p.add_argument("dataset", metavar="DATASET_DIR", help="folder with dataset.yaml and the trial CSV files")
     p.add_argument("--json", metavar="REPORT.json", help="write the JSON report here")

@@ -1,4 +1,4 @@
-"""`platform report LOG.mcap [LOG2.mcap ...] -o DIR` (shared/spec/cli.md)."""
+"""`platform report LOG.mcap [LOG2.mcap ...] -o DIR` (docs/spec/cli.md)."""
 
 from __future__ import annotations
 

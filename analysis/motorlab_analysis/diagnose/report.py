@@ -1,4 +1,4 @@
-"""The diagnosis report: the spec's JSON (shared/spec/measured-data.md) and a terminal summary."""
+"""The diagnosis report: the spec's JSON (docs/spec/measured-data.md) and a terminal summary."""
 
 from __future__ import annotations
 

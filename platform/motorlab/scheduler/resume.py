@@ -92,12 +92,12 @@ def prepare_resume(base: Path, participant: str, plan_trials: list[Any]) -> Resu
             if plan is None or str(seen.get("trial_key")) != str(plan.key) or int(seen.get("seed", plan.seed)) != int(plan.seed):
                 want = f"{plan.key!r} seed {plan.seed}" if plan is not None else "no such trial"
                 raise BadInput(
-                    f"{path}: trial {idx} was run as {seen.get('trial_key')!r} seed {seen.get('seed')}, but the protocol now plans "
+                    f"{path}: trial {idx + 1} was run as {seen.get('trial_key')!r} seed {seen.get('seed')}, but the protocol now plans "
                     f"{want}; the protocol, its seed or the counterbalancing ledger changed since the session started. "
                     "Resume with the original protocol, or start a new session with another --out"
                 )
             if idx in finished:
-                warnings.append(f"{path}: trial {idx} ({plan.key}) is also finished in an earlier part; keeping the earlier one")
+                warnings.append(f"{path}: trial {idx + 1} ({plan.key}) is also finished in an earlier part; keeping the earlier one")
                 continue
             finished[idx] = {**ev, "_part_path": str(path)}
     next_part = (parts[-1][0] + 1) if parts else 1

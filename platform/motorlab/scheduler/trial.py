@@ -171,28 +171,28 @@ class TrialRunner:
 
     def _not_started(self, reason: str) -> TrialResult:
         """Recorded with its reason; not finished, so --resume (or a repeat) runs it again."""
-        rig = self.rig
-        self._event("not_started", rig.clock.now_ns(), reason=reason)
-        rig.log_line("warning", f"trial {self.index + 1} ({self.spec.key}) not started: {reason}")
-        rig.log.checkpoint()
-        rig.hub.end_trial()
-        rig.hub.trial_index = None
-        return TrialResult(self.index, str(self.spec.key), "not_started", reason=reason, spec=self.spec)
+        return self._stopped("not_started", "warning", "not started", reason)
 
     def _abort(self, reason: str) -> TrialResult:
+        result = self._stopped("aborted", "error", "aborted", reason)
         rig = self.rig
-        self._event("aborted", rig.clock.now_ns(), reason=reason)
-        rig.log_line("error", f"trial {self.index} ({self.spec.key}) aborted: {reason}")
-        rig.log.checkpoint()
-        rig.hub.end_trial()
-        rig.hub.trial_index = None
         if self.stalled_sensor is not None:
             try:  # give a stalled device a fresh start before the next trial
                 rig.hub.restart(self.stalled_sensor)
                 rig.log_line("warning", f"sensor {self.stalled_sensor!r} restarted after a stall")
             except Exception as exc:
                 rig.log_line("error", f"restarting sensor {self.stalled_sensor!r} failed: {type(exc).__name__}: {exc}")
-        return TrialResult(self.index, str(self.spec.key), "aborted", reason=reason, spec=self.spec)
+        return result
+
+    def _stopped(self, event: str, level: str, words: str, reason: str) -> TrialResult:
+        """Log a trial that did not end normally (with its reason), close it, and say so."""
+        rig = self.rig
+        self._event(event, rig.clock.now_ns(), reason=reason)
+        rig.log_line(level, f"trial {self.index + 1} ({self.spec.key}) {words}: {reason}")
+        rig.log.checkpoint()
+        rig.hub.end_trial()
+        rig.hub.trial_index = None
+        return TrialResult(self.index, str(self.spec.key), event, reason=reason, spec=self.spec)
 
     def _activator_and_delay(self) -> int:
         rig = self.rig

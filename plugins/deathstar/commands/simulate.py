@@ -1,7 +1,7 @@
 """`platform simulate EVENTS.csv -o OUT.csv`: one trial of the baseline Death Star model.
 
-Contract: shared/spec/cli.md. EVENTS.csv has the ``t,plate`` format of
-shared/spec/measured-data.md (shots heard; plate 4 first, at
+Contract: docs/spec/cli.md. EVENTS.csv has the ``t,plate`` format of
+docs/spec/measured-data.md (shots heard; plate 4 first, at
 t = -shot_to_departure_s); OUT.csv has ``t,theta1,theta2`` sampled at
 ``--fps`` from 0 to ``--t-end``. ``--extension EXT.json`` (written by
 `platform diagnose --extension-out`) simulates the corrected model instead:

@@ -35,7 +35,7 @@ def register(subparsers) -> None:
         help="track theta1/theta2 and shots from a video of a real target into a measured dataset",
         description=(
             "Track the star angle theta1 and hinge angle theta2 in VIDEO and detect shots in its sound track; write "
-            "the trial as shared/spec/measured-data.md files. t = 0 is the first shot heard plus shot_to_departure_s."
+            "the trial as docs/spec/measured-data.md files. t = 0 is the first shot heard plus shot_to_departure_s."
         ),
     )
     p.add_argument("video", nargs="?", type=Path, help="video file with an audio track (anything FFmpeg reads)")

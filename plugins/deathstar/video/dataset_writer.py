@@ -1,4 +1,4 @@
-"""Writing tracked trials as a measured dataset (shared/spec/measured-data.md).
+"""Writing tracked trials as a measured dataset (docs/spec/measured-data.md).
 
 Files: ``<trial>.csv`` (t, theta1, theta2; empty cells for rejected frames),
 ``<trial>.events.csv`` (t, plate; plate 4 first at t = -shot_to_departure_s),

@@ -6,7 +6,7 @@ no metric calibration, no tape measure. The fit is Kasa's algebraic circle
 (linear least squares, a good start) refined by a robust geometric fit
 (radial residuals, soft-L1 loss, so a few bad centroids do not drag it).
 
-Then the angles follow the spec's conventions (shared/spec/measured-data.md),
+Then the angles follow the spec's conventions (docs/spec/measured-data.md),
 with image rows pointing down and the world's y pointing up:
 
     star - pivot = (-L2 cos th2, -L2 sin th2)

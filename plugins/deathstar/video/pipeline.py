@@ -1,6 +1,6 @@
 """Video file -> measured-data trial: shots from the audio, angles from the frames, files on disk.
 
-The clock of the written data (shared/spec/measured-data.md) starts when
+The clock of the written data (docs/spec/measured-data.md) starts when
 plate 4 leaves the star. Video does not show that instant sharply, so it is
 derived from the first shot heard (which always knocks off plate 4):
 t = 0 at (first shot heard) + shot_to_departure_s. Rows before t = 0 (the

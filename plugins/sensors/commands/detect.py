@@ -1,4 +1,4 @@
-"""`platform detect VIDEO [--homography H.json] -o HITS.csv` (shared/spec/cli.md).
+"""`platform detect VIDEO [--homography H.json] -o HITS.csv` (docs/spec/cli.md).
 
 One row per hit: t (onset, s from the first frame: container timestamps,
 else frame index / frame rate), x, y (camera px, or projector px with a
