@@ -1,7 +1,7 @@
 """Many sessions, one query: session logs to a Hive-partitioned Parquet dataset.
 
 ``DIR/<table>/study=<study>/participant=<id>/session=<n>/part-<k>.parquet``
-(shared/spec/cli.md), one file per log: a resumed session's parts share
+(docs/spec/cli.md), one file per log: a resumed session's parts share
 their session's partition, each in its own file, so exporting a log again
 replaces exactly that log's rows. Tables:
 

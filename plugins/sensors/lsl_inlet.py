@@ -1,6 +1,6 @@
 """The ``lsl_inlet`` sensor plugin: record Lab Streaming Layer streams into the session log.
 
-Contract: shared/spec/lsl.md. Settings ``name`` (required), ``type``,
+Contract: docs/spec/lsl.md. Settings ``name`` (required), ``type``,
 ``source_id`` choose the stream(s); every stream that matches is recorded.
 Each sample goes on ``/lsl/<name>`` (``/lsl/<name>/<source_id>`` when more
 than one stream of that name is on the network) with ``lsl_timestamp`` (as

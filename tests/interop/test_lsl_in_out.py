@@ -1,4 +1,4 @@
-"""Lab Streaming Layer in and out (shared/spec/lsl.md), against send and receive times taken in this process."""
+"""Lab Streaming Layer in and out (docs/spec/lsl.md), against send and receive times taken in this process."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`platform export LOG.mcap [...] -o DIR` (shared/spec/cli.md): a Hive-partitioned Parquet dataset."""
+"""`platform export LOG.mcap [...] -o DIR` (docs/spec/cli.md): a Hive-partitioned Parquet dataset."""
 
 from __future__ import annotations
 

@@ -174,7 +174,7 @@ FOXGLOVE_LOG = {
 
 LSL_SAMPLE = _schema(
     "motorlab.LslSample",
-    "One sample of a recorded Lab Streaming Layer stream (shared/spec/lsl.md).",
+    "One sample of a recorded Lab Streaming Layer stream (docs/spec/lsl.md).",
     {
         "lsl_timestamp": {**_NUM, "description": "the sample's LSL time stamp as received (sender's clock), s"},
         "t_ns": {**_INT, "description": "the same instant on the session clock, through LSL's time_correction"},

@@ -1,4 +1,4 @@
-"""The platform's events as an LSL marker stream (shared/spec/lsl.md).
+"""The platform's events as an LSL marker stream (docs/spec/lsl.md).
 
 Stream: type ``Markers``, name ``motorlab-<study>``, one string channel,
 irregular rate. Each sample is a JSON text with ``event`` (session_start,

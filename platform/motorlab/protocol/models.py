@@ -49,7 +49,7 @@ class SceneLog(_Model):
 
 
 class Lsl(_Model):
-    """Lab Streaming Layer: the marker outlet of the platform's events (shared/spec/lsl.md)."""
+    """Lab Streaming Layer: the marker outlet of the platform's events (docs/spec/lsl.md)."""
 
     markers: bool = False
     wait_for_recorder_s: float = Field(0.0, ge=0, le=600)  # before the session starts, wait this long for a recorder
