@@ -7,7 +7,7 @@ fits of `platform diagnose` all run :func:`accel_kernel`, on numpy arrays
 on scalars (deathstar.compiled). Nothing else may re-implement them; a new
 force term goes into :func:`generalised_forces` (and its two parts below).
 
-Coordinates (paper Fig. 2, shared/spec/measured-data.md): hinge pivot at the
+Coordinates (paper Fig. 2, docs/spec/measured-data.md): hinge pivot at the
 origin, x right, y up, alpha = 2 pi / 5,
 
     x_st = -L2 cos(th2)              y_st = -L2 sin(th2)
@@ -62,7 +62,7 @@ from .params import TABLE1, StarParams
 
 ALPHA = 2.0 * math.pi / 5.0
 N_PLATES = 5
-COULOMB_EPS = 0.01  # rad/s, fixed by shared/spec/measured-data.md
+COULOMB_EPS = 0.01  # rad/s, fixed by docs/spec/measured-data.md
 REST_STATE = np.array([0.0, 0.0, math.pi / 2.0, 0.0])  # [th1, th1', th2, th2']: star below the hinge, plate 1 up
 
 # cos/sin of each arm's offset (i-1) alpha: the plate sums then need only the
