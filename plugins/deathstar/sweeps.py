@@ -17,8 +17,11 @@ Outcome measures, computed after the last plate has left:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+from motorlab import cluster
 
 from . import dynamics
 from .eom import plate_sums
@@ -35,6 +38,26 @@ FIG11_KNIFE_EDGE_SHOTS = ((-0.1, 4), (0.3037, 3), (0.544, 2))
 # Output sample rates of the two studies (fig11 keeps every trial's states for its traces).
 FIG11_FPS = 100.0
 MAP_FPS = 50.0
+# Trials per chunk of work (in-process or on Dask: the same chunks, so the same results).
+CHUNK_TRIALS = 4096
+_MIN_CHUNK = 4  # smaller batches take the integrator's serial path; keep every chunk on the lockstep path
+
+
+def _chunk_simulate(t: np.ndarray, params: dynamics.StarParams, method: str, dt: float | None, deps: np.ndarray) -> np.ndarray:
+    sched = dynamics.PlateSchedule(deps, np.full(deps.shape[0], float(params.departure_time)))
+    return dynamics.simulate(t, sched, params, method=method, dt=dt, on_diverge="nan")
+
+
+def simulate_chunks(t: np.ndarray, deps: np.ndarray, params: dynamics.StarParams, method: str = dynamics.DEFAULT_INTEGRATOR,
+                    dt: float | None = None, client: Any = None, chunk: int = CHUNK_TRIALS) -> np.ndarray:
+    """:func:`dynamics.simulate` of the trials with departures ``deps`` (N, 5), in chunks of ``chunk``
+    trials, here or on a Dask ``client``; the chunks are the same either way."""
+    n = deps.shape[0]
+    edges = list(range(0, n, max(int(chunk), _MIN_CHUNK))) + [n]
+    if len(edges) > 2 and edges[-1] - edges[-2] < _MIN_CHUNK:
+        del edges[-2]  # fold a tiny last chunk into the one before
+    parts = [deps[a:b] for a, b in zip(edges[:-1], edges[1:])]
+    return np.concatenate(cluster.map_ordered(client, _chunk_simulate, parts, t, params, method, dt), axis=0)
 
 
 def com_angle_offset(departures: np.ndarray, t, m_plate: float = 1.0) -> np.ndarray:
@@ -86,6 +109,8 @@ def fig11(
     params: dynamics.StarParams | None = None,
     method: str = dynamics.DEFAULT_INTEGRATOR,
     dt: float | None = None,
+    client: Any = None,
+    chunk: int = CHUNK_TRIALS,
 ) -> Fig11Result:
     """Engage plates 4, 3, 2 with the third shot stepped (paper: by 0.01 s)."""
     params = params or dynamics.StarParams()
@@ -95,8 +120,7 @@ def fig11(
     delay = float(params.shot_to_departure_s)
     deps = np.stack([dynamics.departure_times([(-delay, 4), (plate3_shot_s, 3), (t3, 2)], delay) for t3 in third_shots])
     t = np.arange(int(round(t_end * fps)) + 1) / fps
-    sched = dynamics.PlateSchedule(deps, np.full(len(third_shots), float(params.departure_time)))
-    x = dynamics.simulate(t, sched, params, method=method, dt=dt, on_diverge="nan")
+    x = simulate_chunks(t, deps, params, method, dt, client, chunk)
     o = outcomes(x, t, deps)
     return Fig11Result(third_shots, t, x, o["peak_theta1"], o["turns_over_top"])
 
@@ -108,6 +132,8 @@ def shot_time_map(
     t_end: float = 8.0,
     fps: float = MAP_FPS,
     params: dynamics.StarParams | None = None,
+    client: Any = None,
+    chunk: int = CHUNK_TRIALS,
 ) -> dict[str, np.ndarray]:
     """Outcomes over a grid of (second shot, third shot) heard times; arrays (len(third), len(second))."""
     params = params or dynamics.StarParams()
@@ -117,8 +143,7 @@ def shot_time_map(
     pairs = np.stack([S.ravel()[valid], T3.ravel()[valid]], axis=1)
     deps = np.stack([dynamics.departure_times([(-delay, order[0]), (s, order[1]), (t3, order[2])], delay) for s, t3 in pairs])
     t = np.arange(int(round(t_end * fps)) + 1) / fps
-    sched = dynamics.PlateSchedule(deps, np.full(deps.shape[0], float(params.departure_time)))
-    x = dynamics.simulate(t, sched, params, on_diverge="nan")
+    x = simulate_chunks(t, deps, params, client=client, chunk=chunk)
     o = outcomes(x, t, deps)
     peak = np.full(S.size, np.nan)
     turns = np.full(S.size, -1)

@@ -11,6 +11,7 @@ import argparse
 import math
 import numpy as np
 
+from motorlab import cluster
 from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
@@ -28,6 +29,7 @@ def register(sub) -> None:
     p.add_argument("--step", type=float, default=None, help="shot-time step (s); fig11 default 0.01, map default 0.02")
     p.add_argument("--measure", choices=("turns_over_top", "peak_theta1"), default="turns_over_top", help="map: outcome to show")
     p.add_argument("--t-end", type=float, default=8.0, dest="t_end", help="simulated time per trial (s)")
+    cluster.add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -68,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
         _check_size(len(grid), args.t_end, sweeps.FIG11_FPS)
         if grid[0] <= args.plate3_shot:
             raise BadInput(f"--from {grid[0]:g}: the third shot must come after the plate-3 shot at {args.plate3_shot:g} s")
-        res = sweeps.fig11(grid, plate3_shot_s=args.plate3_shot, t_end=args.t_end)
+        with cluster.client_for(args.workers, args.scheduler) as client:
+            res = sweeps.fig11(grid, plate3_shot_s=args.plate3_shot, t_end=args.t_end, client=client)
         sweeps.plot_fig11(res, str(out))
         b = res.bifurcation_s
         n_over = int((res.turns_over_top > 0).sum())
@@ -77,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         grid = _grid(args.t_from if args.t_from is not None else 0.1, args.t_to if args.t_to is not None else 1.5, args.step if args.step is not None else 0.02, "map")
         _check_size(len(grid) * (len(grid) - 1) // 2, args.t_end, sweeps.MAP_FPS)  # only third shot after second
-        m = sweeps.shot_time_map(grid, grid, t_end=args.t_end)
+        with cluster.client_for(args.workers, args.scheduler) as client:
+            m = sweeps.shot_time_map(grid, grid, t_end=args.t_end, client=client)
         sweeps.plot_map(m, str(out), args.measure)
         valid = m["turns_over_top"] >= 0
         print(f"wrote {out}: {int(valid.sum())} trials; {int((m['turns_over_top'] > 0).sum())} spin over the top")

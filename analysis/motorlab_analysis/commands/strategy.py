@@ -1,0 +1,113 @@
+"""`platform strategy [PROTOCOL.yaml] [--shooters N] [--seed S] [--workers N | --scheduler ADDR] -o TABLE.csv`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from motorlab import cluster
+from motorlab.errors import BadInput
+
+DEFAULT_SHOOTERS = 2000
+MAX_SHOOTERS = 10_000_000
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "strategy",
+        help="Monte-Carlo every engagement order and adaptive policy for a shooter model; ranked table and figures",
+        description="For the protocol's Death Star and simulated-rig shooter (defaults without a protocol), simulate "
+        "N shooters per policy (plate 4 first, then each of the 24 orders of the other plates; highest_first, "
+        "slowest_first, nearest_next) and rank the policies by mean completion time (motion start to the last "
+        "plate's departure). Time-outs and spin-overs are censored and reported as rates. The same seed gives the "
+        "same table in-process or on Dask.",
+    )
+    p.add_argument("protocol", nargs="?", metavar="PROTOCOL.yaml", help="take the target parameters and shooter from this protocol")
+    p.add_argument("-o", "--out", required=True, metavar="TABLE.csv", help="the ranked table (.csv, or .parquet)")
+    p.add_argument("--shooters", type=int, default=DEFAULT_SHOOTERS, metavar="N",
+                   help=f"trials per policy, each a fresh draw of the shooter's variability (default {DEFAULT_SHOOTERS})")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--condition", metavar="NAME", help="apply this protocol condition's target parameters")
+    p.add_argument("--policies", metavar="LIST", help="only these policies, separated by ';' (e.g. '4,1,5,2,3;highest_first')")
+    p.add_argument("--figures", metavar="DIR", help="write the figures here (default: beside the table)")
+    p.add_argument("--no-figures", action="store_true", help="write no figures")
+    p.add_argument("--quiet", action="store_true", help="no progress display or terminal table")
+    cluster.add_arguments(p)
+    p.set_defaults(func=run)
+
+
+def _runner(client, threads):
+    from ..strategy.study import run_task
+
+    def run(sc, todo, on_done):
+        return cluster.map_ordered(client, run_task, todo, sc, on_done=on_done, numba_threads=threads)
+
+    return run
+
+
+_SHOWN = (("rank", "rank", "{}"), ("policy", "policy", "{}"), ("completion_mean_s", "mean s", "{:.3f}"),
+          ("completion_ci95_s", "±95%", "{:.3f}"), ("completion_p90_s", "p90 s", "{:.3f}"), ("miss_per_shot", "miss/shot", "{:.3f}"),
+          ("spin_over_rate", "spin-over", "{:.3f}"), ("timeout_rate", "time-out", "{:.3f}"), ("spread_theta1_rad", "spread θ1", "{:.3f}"))
+
+
+def _terminal_table(df, title):
+    from rich.table import Table
+
+    t = Table(title=title)
+    for _, head, _ in _SHOWN:
+        t.add_column(head, justify="right", no_wrap=True)
+    for row in df.to_dict("records"):
+        t.add_row(*(fmt.format(row[col]) for col, _, fmt in _SHOWN))
+    return t
+
+
+def run(args) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from motorlab.cliargs import output_file
+
+    from ..strategy import policies
+    from ..strategy.figures import plot_completion, plot_outcome_map
+    from ..strategy.scenario import from_protocol, scenario
+    from ..strategy.study import run_study, tasks
+
+    out = output_file(args.out, "-o", suffixes=(".csv", ".parquet"))
+    if not 1 <= args.shooters <= MAX_SHOOTERS:
+        raise BadInput(f"--shooters {args.shooters}: give a number of trials per policy from 1 to {MAX_SHOOTERS}")
+    names = policies.all_policies()
+    if args.policies:
+        names = [x.strip() for x in args.policies.split(";") if x.strip()]
+        for n in names:
+            try:
+                policies.parse(n)
+            except ValueError as exc:
+                raise BadInput(f"--policies: {exc}") from None
+    if args.condition and not args.protocol:
+        raise BadInput("--condition needs a PROTOCOL.yaml whose conditions to choose from")
+    sc = from_protocol(args.protocol, args.condition) if args.protocol else scenario()
+    fig_dir = Path(args.figures) if args.figures else out.parent
+    if not args.no_figures:
+        fig_dir.mkdir(parents=True, exist_ok=True)
+    err = Console(stderr=True)
+    with cluster.client_for(args.workers, args.scheduler) as client:
+        threads = cluster.threads_per_worker(client) if client is not None else None
+        total = len(tasks(names, args.shooters, args.seed))
+        with Progress(TextColumn("strategy"), BarColumn(), MofNCompleteColumn(), TextColumn("chunks"), TimeElapsedColumn(),
+                      TimeRemainingColumn(), console=err, disable=args.quiet, transient=True) as bar:
+            task = bar.add_task("chunks", total=total)
+            res = run_study(sc, args.shooters, args.seed, names, runner=_runner(client, threads),
+                            on_done=lambda t: bar.advance(task))
+    df = res.table
+    if out.suffix == ".parquet":
+        df.to_parquet(out, index=False)
+    else:
+        df.to_csv(out, index=False, float_format="%.6g")
+    written = [str(out)]
+    if not args.no_figures:
+        stem = out.stem
+        for name, fn in ((f"{stem}_completion.png", plot_completion), (f"{stem}_outcome_map.png", plot_outcome_map)):
+            fn(res, str(fig_dir / name))
+            written.append(str(fig_dir / name))
+    if not args.quiet:
+        Console().print(_terminal_table(df, f"{args.shooters} shooters per policy, seed {args.seed}"))
+    print("wrote " + ", ".join(written))
+    return 0
