@@ -88,6 +88,7 @@ class SessionReplay:
     trials: list[TrialReplay]
     logged_versions: dict[str, str]
     installed_versions: dict[str, str]
+    logged: list[LoggedTrial] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -212,11 +213,12 @@ def angle_fields(target_cls: Any) -> set[str]:
 
 
 def replay_trial(trial: LoggedTrial, target_cls: Any = None, tol: float = TOLERANCE_RAD, keep_states: bool = False,
-                 params: dict[str, Any] | None = None) -> TrialReplay:
+                 params: dict[str, Any] | None = None, on_frame: Callable[[Any, int, float], None] | None = None) -> TrialReplay:
     """Drive a fresh target through the trial's frames and hits; compare every frame.
 
     ``params`` replaces the logged target parameters (a corrected model); the
     comparison then measures how far it departs from what was shown.
+    ``on_frame(target, i, t)`` sees the target after each frame's step (to draw it).
     """
     cls = target_cls or registry.load("target", trial.target)
     target = cls()
@@ -250,15 +252,44 @@ def replay_trial(trial: LoggedTrial, target_cls: Any = None, tol: float = TOLERA
             out.max_diff, out.max_field = d, where
         if d > tol and out.bad_frame is None:
             out.bad_frame, out.bad_t, out.bad_field, out.bad_logged, out.bad_replayed = i, t, where, va, vb
+        if on_frame is not None:
+            on_frame(target, i, t)
         for element, t_hit in trial.hits.get(i, ()):
             target.apply_hit(element, t_hit)
             out.hits_applied += 1
     return out
 
 
+def corrected_params(trial: LoggedTrial, extension_path: str) -> dict[str, Any]:
+    """The trial's target parameters with a model-extension file's corrections applied (Death Star logs).
+
+    The file's physics (named causes and force terms) changes the Death Star's
+    parameters; observation terms (angle and clock offsets of a camera) are
+    about measuring, not about what the target did, and are not applied.
+    """
+    from deathstar import dynamics
+    from deathstar.extension_file import load
+    from deathstar.target import resolve_params
+
+    if trial.target != "deathstar":
+        raise BadInput(f"--extension {extension_path}: a model-extension file corrects the deathstar target; "
+                       f"trial {trial.index} ran {trial.target!r}")
+    correction = load(extension_path)
+    p = resolve_params(trial.params)
+    star = dynamics.StarParams(**{k: float(p[k]) for k in dynamics.StarParams.names()})
+    fixed = correction.apply(star).star
+    return {**trial.params, **{k: float(getattr(fixed, k)) for k in dynamics.StarParams.names()}}
+
+
 def replay_log(path: str, tol: float = TOLERANCE_RAD, on_trial: Callable[[TrialReplay, int], None] | None = None,
-               keep_states: bool = False) -> SessionReplay:
-    """Replay every trial of the log at ``path``; BadInput for a file that is not a session log."""
+               keep_states: bool = False, extension: str | None = None,
+               on_frame: Callable[[LoggedTrial, Any, int, float], None] | None = None) -> SessionReplay:
+    """Replay every trial of the log at ``path``; BadInput for a file that is not a session log.
+
+    ``extension``: a model-extension file; each trial then runs the corrected
+    model on the same hits, and the differences say how far it departs from
+    what was shown.
+    """
     s = salvage(path)
     trials = read_trials(s)
     if not trials:
@@ -271,10 +302,12 @@ def replay_log(path: str, tol: float = TOLERANCE_RAD, on_trial: Callable[[TrialR
             registry.load("target", t.target)
         except PluginError as exc:
             raise BadInput(f"{path}: trial {t.index} used target {t.target!r}: {exc}") from None
+    params = {t.index: corrected_params(t, extension) for t in trials} if extension else {}
     results = []
     for t in trials:
-        r = replay_trial(t, tol=tol, keep_states=keep_states)
+        hook = None if on_frame is None else (lambda target, i, tt, trial=t: on_frame(trial, target, i, tt))
+        r = replay_trial(t, tol=tol, keep_states=keep_states, params=params.get(t.index), on_frame=hook)
         results.append(r)
         if on_trial is not None:
             on_trial(r, len(trials))
-    return SessionReplay(str(path), results, _versions(s, trials), _installed_versions(trials))
+    return SessionReplay(str(path), results, _versions(s, trials), _installed_versions(trials), trials)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 from motorlab.errors import BadInput
@@ -17,8 +18,12 @@ def register(sub) -> None:
         "one does not (naming the trial and its first diverging frame).",
     )
     p.add_argument("log", metavar="LOG.mcap", help="a session log written by `platform run`")
+    p.add_argument("-o", "--out", metavar="OUT.mp4", help="also render the session as the participant saw it (hits and aim drawn)")
     p.add_argument("--tolerance", type=float, default=None, metavar="RAD",
                    help="largest allowed difference (default 1e-9, the contract's)")
+    p.add_argument("--extension", metavar="EXT.json", help="run the corrected model of this model-extension file "
+                   "(from `platform diagnose --extension-out`) on the same hits and report how far it departs from what was shown")
+    p.add_argument("--plot", metavar="FIG.png", help="with --extension: theta1 and theta2 as shown and as corrected, per trial")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=run)
 
@@ -33,6 +38,11 @@ def _line(r) -> str:
             f"replayed {r.bad_replayed!r}")
 
 
+def _extension_line(r) -> str:
+    return (f"trial {r.index} {r.key}: {r.frames} frames, {r.hits_applied} hits; the corrected model departs from "
+            f"what was shown by up to {r.max_angle_diff:.4g} rad")
+
+
 def run(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -42,6 +52,18 @@ def run(args) -> int:
     tol = TOLERANCE_RAD if args.tolerance is None else float(args.tolerance)
     if not tol >= 0:
         raise BadInput(f"--tolerance {args.tolerance}: give a difference >= 0 (default {TOLERANCE_RAD:g})")
+    video = None
+    if args.out:
+        from motorlab.cliargs import output_file
+
+        video = output_file(args.out, "-o", suffixes=(".mp4", ".mkv", ".mov"))
+    plot = None
+    if args.plot:
+        if not args.extension:
+            raise BadInput("--plot draws the corrected model against what was shown: give --extension EXT.json too")
+        from motorlab.cliargs import output_file
+
+        plot = output_file(args.plot, "--plot", suffixes=(".png", ".pdf", ".svg"))
     err = Console(stderr=True)
     lines: list[str] = []
     with Progress(TextColumn("replay"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=err,
@@ -49,12 +71,32 @@ def run(args) -> int:
         task = bar.add_task("replay", total=None)
 
         def on_trial(r, total: int) -> None:
-            lines.append(_line(r))
+            lines.append(_extension_line(r) if args.extension else _line(r))
             bar.update(task, total=total, advance=1)
 
-        result = replay_log(args.log, tol=tol, on_trial=on_trial)
+        with contextlib.ExitStack() as stack:
+            recorder = None
+            if video is not None:
+                from motorlab.logging.reader import salvage
+
+                from ..replay_video import SessionVideo
+
+                recorder = stack.enter_context(SessionVideo(str(video), salvage(args.log)))
+            result = replay_log(args.log, tol=tol, on_trial=on_trial, keep_states=plot is not None, extension=args.extension,
+                                on_frame=recorder.frame if recorder else None)
     for line in lines:
         print(line)
+    if recorder is not None:
+        print(f"wrote {video}: {recorder.frames} frames")
+    if args.extension:
+        worst = max((r.max_angle_diff for r in result.trials), default=0.0)
+        print(f"the corrected model ({args.extension}) departs from what was shown by up to {worst:.4g} rad")
+        if plot is not None:
+            from ..replay_figures import plot_corrected
+
+            plot_corrected(result, str(plot))
+            print(f"wrote {plot}")
+        return 0
     diffs = result.version_differences
     if diffs:
         print("versions differ between the log and this installation (log -> installed): "
