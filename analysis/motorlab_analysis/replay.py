@@ -248,16 +248,19 @@ def replay_trial(trial: LoggedTrial, target_cls: Any = None, tol: float = TOLERA
             a, b = logged.get(name), state.get(name)
             diff = abs(float(a) - float(b)) if isinstance(a, (int, float)) and isinstance(b, (int, float)) else math.inf
             out.max_angle_diff = max(out.max_angle_diff, diff if diff == diff else math.inf)
-        if d > out.max_diff or out.max_field is None and where is not None:
-            out.max_diff, out.max_field = d, where
-        if d > tol and out.bad_frame is None:
-            out.bad_frame, out.bad_t, out.bad_field, out.bad_logged, out.bad_replayed = i, t, where, va, vb
+        _note(out, d, where, va, vb, i, t, tol)
         if on_frame is not None:
             on_frame(target, i, t)
-        for element, t_hit in trial.hits.get(i, ()):
-            target.apply_hit(element, t_hit)
-            out.hits_applied += 1
+        apply(i)
     return out
+
+
+def _note(out: TrialReplay, d: float, where: str | None, logged: Any, replayed: Any, frame: int, t: float, tol: float) -> None:
+    """Keep the largest difference, and the first frame beyond the tolerance."""
+    if d > out.max_diff or out.max_field is None and where is not None and d > 0:
+        out.max_diff, out.max_field = d, where
+    if d > tol and out.bad_frame is None:
+        out.bad_frame, out.bad_t, out.bad_field, out.bad_logged, out.bad_replayed = frame, t, where, logged, replayed
 
 
 def corrected_params(trial: LoggedTrial, extension_path: str) -> dict[str, Any]:

@@ -133,7 +133,7 @@ def test_video_shows_the_session_as_the_participant_saw_it(pilot_log, tmp_path, 
 
     # The first second of one trial keeps the encoding cheap.
     first = next(f for f in _messages(pilot_log, "/target/state"))
-    keep = lambda d: d.get("trial_index") in (first["trial_index"], None) and d.get("t", d.get("t_frame", 0.0)) <= 1.0  # noqa: E731
+    keep = lambda d: d.get("trial_index") in (first["trial_index"], None) and d.get("t", d.get("first_frame_s") or 0.0) <= 1.0  # noqa: E731
     s = salvage(pilot_log)
     topics = {cid: ch.topic for cid, ch in s.channels.items()}
     s.messages = [m for m in s.messages if topics[m.channel_id] not in ("/target/state", "/hits", "/target/shapes")
@@ -141,8 +141,9 @@ def test_video_shows_the_session_as_the_participant_saw_it(pilot_log, tmp_path, 
     short = tmp_path / "short.mcap"
     write_salvage(s, short)
     out = tmp_path / "session.mp4"
-    assert cli.main(["replay", str(short), "-o", str(out), "--quiet"]) == 0
-    assert "wrote" in capsys.readouterr().out
+    rc = cli.main(["replay", str(short), "-o", str(out), "--quiet"])
+    printed = capsys.readouterr()
+    assert rc == 0 and "wrote" in printed.out, printed.out + printed.err
     n_frames = len(_messages(short, "/target/state"))
     with av.open(str(out)) as c:
         frames = [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]

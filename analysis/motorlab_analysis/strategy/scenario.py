@@ -60,7 +60,8 @@ def scenario(target_params: dict[str, Any] | None = None, rig_settings: dict[str
 
     p = resolve_params(target_params or {})
     s = resolve(RIG_SETTINGS, rig_settings or {}, "sensor simulated_rig")
-    shooter, _camera, _view, lag, _latency = build_configs(s, projector_size)
+    configs = build_configs(s, projector_size)  # (shooter, camera, view, display_lag_s)
+    shooter, lag = configs[0], configs[3]
     star = dynamics.StarParams(**{k: float(p[k]) for k in dynamics.StarParams.names()})
     method = str(p["integrator"])
     dt = float(p["dt_s"]) or dynamics.DEFAULT_DT[method]
