@@ -103,3 +103,25 @@ def test_bad_input_exits_2_naming_the_problem(argv, names, tmp_path, capsys, mon
     assert cli.main(args) == 2
     err = capsys.readouterr().err
     assert names in err and "Traceback" not in err
+
+
+def test_an_extension_file_corrects_the_target(tmp_path):
+    from deathstar.extension_file import save
+
+    ext = save(tmp_path / "ext.json", "coulomb_friction", {"tau_c1": 0.4, "tau_c2": 0.3})
+    sc = scenario(extension=str(ext))
+    assert (sc.star.tau_c1, sc.star.tau_c2) == (0.4, 0.3) and sc.star.b1 == scenario().star.b1
+
+
+def test_a_protocol_gives_the_target_shooter_and_timeout():
+    from pathlib import Path
+
+    from motorlab.errors import BadInput
+    from motorlab_analysis.strategy.scenario import from_protocol
+
+    pilot = Path(__file__).resolve().parents[2] / "protocols" / "pilot.yaml"
+    sc = from_protocol(str(pilot), "high-damping")
+    assert (sc.star.b1, sc.star.b2, sc.timeout_s) == (3.0, 3.0, 8.0)  # the condition's overrides, the trial timeout
+    assert sc.shooter.reaction_median_s == 0.25 and sc.display_lag_s == 0.02  # the simulated rig's defaults
+    with pytest.raises(BadInput, match="valid: default, high-damping, long-delay, short-delay"):
+        from_protocol(str(pilot), "no-such-condition")

@@ -27,6 +27,8 @@ def register(sub) -> None:
                    help=f"trials per policy, each a fresh draw of the shooter's variability (default {DEFAULT_SHOOTERS})")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--condition", metavar="NAME", help="apply this protocol condition's target parameters")
+    p.add_argument("--extension", metavar="EXT.json", help="correct the target's physics with this model-extension file "
+                   "(from `platform diagnose --extension-out`)")
     p.add_argument("--policies", metavar="LIST", help="only these policies, separated by ';' (e.g. '4,1,5,2,3;highest_first')")
     p.add_argument("--figures", metavar="DIR", help="write the figures here (default: beside the table)")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
@@ -83,7 +85,7 @@ def run(args) -> int:
                 raise BadInput(f"--policies: {exc}") from None
     if args.condition and not args.protocol:
         raise BadInput("--condition needs a PROTOCOL.yaml whose conditions to choose from")
-    sc = from_protocol(args.protocol, args.condition) if args.protocol else scenario()
+    sc = from_protocol(args.protocol, args.condition, args.extension) if args.protocol else scenario(extension=args.extension)
     fig_dir = Path(args.figures) if args.figures else out.parent
     if not args.no_figures:
         fig_dir.mkdir(parents=True, exist_ok=True)

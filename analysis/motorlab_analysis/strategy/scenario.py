@@ -54,8 +54,13 @@ class Scenario:
 
 
 def scenario(target_params: dict[str, Any] | None = None, rig_settings: dict[str, Any] | None = None,
-             timeout_s: float = DEFAULT_TIMEOUT_S, projector_size: tuple[int, int] = DEFAULT_PROJECTOR) -> Scenario:
-    """A scenario from target parameters and simulated-rig settings (both validated by their plugins)."""
+             timeout_s: float = DEFAULT_TIMEOUT_S, projector_size: tuple[int, int] = DEFAULT_PROJECTOR,
+             extension: str | None = None) -> Scenario:
+    """A scenario from target parameters and simulated-rig settings (both validated by their plugins).
+
+    ``extension``: a model-extension file (`platform diagnose --extension-out`) whose physics
+    corrects the target's (observation terms, a camera's offsets, do not apply to a shooter).
+    """
     from motorlab.api import resolve
 
     p = resolve_params(target_params or {})
@@ -63,6 +68,10 @@ def scenario(target_params: dict[str, Any] | None = None, rig_settings: dict[str
     configs = build_configs(s, projector_size)  # (shooter, camera, view, display_lag_s)
     shooter, lag = configs[0], configs[3]
     star = dynamics.StarParams(**{k: float(p[k]) for k in dynamics.StarParams.names()})
+    if extension:
+        from deathstar.extension_file import load
+
+        star = load(extension).apply(star).star
     method = str(p["integrator"])
     dt = float(p["dt_s"]) or dynamics.DEFAULT_DT[method]
     x0 = (math.radians(p["initial_star_deg"]), 0.0, math.pi / 2 + math.radians(p["initial_hinge_deg"]), 0.0)
@@ -78,7 +87,7 @@ def scenario(target_params: dict[str, Any] | None = None, rig_settings: dict[str
     )
 
 
-def from_protocol(path: str, condition: str | None = None) -> Scenario:
+def from_protocol(path: str, condition: str | None = None, extension: str | None = None) -> Scenario:
     """The scenario of a protocol: its target parameters (a condition's overrides if named), its
     simulated rig's shooter, its trial timeout and projector size."""
     from motorlab.protocol import load_protocol
@@ -95,7 +104,7 @@ def from_protocol(path: str, condition: str | None = None) -> Scenario:
         params.update(found[0].params or {})
     rigs = [s for s in proto.sensors if s.plugin == "simulated_rig"]
     settings = dict(rigs[0].settings or {}) if rigs else {}
-    return scenario(params, settings, float(proto.trial.timeout_s), tuple(proto.display.projector_size))
+    return scenario(params, settings, float(proto.trial.timeout_s), tuple(proto.display.projector_size), extension)
 
 
 def plate_px(sc: Scenario, theta1: np.ndarray, theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
