@@ -54,7 +54,8 @@ class SessionVideo:
         fps = float(meta.get("frame_rate_hz") or 60)
         self.aims = _aims(salvaged)
         self._pg = pygame
-        pygame.init()
+        # No pygame.init()/quit(): an off-screen surface needs no display, and quitting would
+        # invalidate what other code in this process keeps (the target's cached fonts).
         self.surface = pygame.Surface((self.w, self.h))
         # yuv420p needs even sizes
         self.buf = np.zeros((self.h + self.h % 2, self.w + self.w % 2, 3), np.uint8)
@@ -78,7 +79,6 @@ class SessionVideo:
 
     def close(self) -> None:
         self.video.close()
-        self._pg.quit()
 
     def __enter__(self) -> "SessionVideo":
         return self
