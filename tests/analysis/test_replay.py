@@ -119,7 +119,9 @@ def test_extension_runs_the_corrected_model_on_the_same_hits(pilot_log, tmp_path
                                      b2=3.0 if "high-damping" in r.key else dynamics.TABLE1["b2"], tau_c1=0.4, tau_c2=0.3)
         want = dynamics.simulate(t, dynamics.PlateSchedule(dep[None], np.zeros(1)), params)[0]
         got = np.array([[s["theta1"], s["theta2"]] for s in r.states])
-        np.testing.assert_allclose(got, want[:, [0, 2]], rtol=0, atol=1e-8)
+        # Round-off of two integrations of the same steps (the live one rewinds at departures) grows in a
+        # long trial of this chaotic system; 1e-6 rad is still 4 orders below what friction changes.
+        np.testing.assert_allclose(got, want[:, [0, 2]], rtol=0, atol=1e-6)
         shown = np.array([[f["state"]["theta1"], f["state"]["theta2"]] for f in logged])
         assert r.max_angle_diff == np.abs(got - shown).max() > 1e-3  # friction changes the motion, and it is reported
     rc = cli.main(["replay", str(pilot_log), "--extension", str(ext), "--plot", str(tmp_path / "c.png"), "--quiet"])
