@@ -39,7 +39,7 @@ from motorlab.logging.reader import Salvage, salvage
 from motorlab.logging.writer import encode
 from motorlab.scheduler.hits import ACTIVATOR_ID
 
-TOLERANCE_RAD = 1e-9  # shared/spec/cli.md
+TOLERANCE_RAD = 1e-9  # docs/spec/cli.md
 
 
 @dataclass

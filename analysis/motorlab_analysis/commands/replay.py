@@ -1,4 +1,4 @@
-"""`platform replay LOG.mcap [--extension EXT.json] [-o OUT.mp4]` (shared/spec/cli.md)."""
+"""`platform replay LOG.mcap [--extension EXT.json] [-o OUT.mp4]` (docs/spec/cli.md)."""
 
 from __future__ import annotations
 
