@@ -149,14 +149,23 @@ class Display:
         self.surface.fill(color)
 
     def text(self, text: str, color: tuple[int, int, int] = (230, 230, 230)) -> None:
-        """Draw centred multi-line text (instruction and break screens)."""
+        """Draw centred multi-line text (instruction and break screens).
+
+        pygame.freetype without kerning: pygame.font's SDL_ttf shaping widened
+        some letter pairs by 1-2 px at this size ("ac tivator", "T hank";
+        measured: "activator" 6 px wider than its glyphs' advances)."""
         if self._font is None:
-            self._font = self._pg.font.Font(None, max(24, self.size[1] // 20))
+            import pygame.freetype
+
+            pygame.freetype.init()
+            # pygame.font draws its default font at 0.6875 of the asked size: keep that look
+            self._font = pygame.freetype.Font(None, round(0.6875 * max(24, self.size[1] // 20)))
+            self._font.kerning = False
         lines = str(text).splitlines() or [""]
-        h = self._font.get_linesize()
+        h = round(1.25 * self._font.get_sized_height())  # line spacing as pygame.font gave
         y = self.size[1] // 2 - h * len(lines) // 2
         for line in lines:
-            img = self._font.render(line, True, color)
+            img, _ = self._font.render(line, color)
             self.surface.blit(img, (self.size[0] // 2 - img.get_width() // 2, y))
             y += h
 
