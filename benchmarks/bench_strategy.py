@@ -91,16 +91,16 @@ def _pilot_log(folder: Path) -> Path:
 
 
 def bench_replay(log: str | None) -> None:
+    from motorlab.logging.reader import salvage
+    from motorlab_analysis.replay import read_trials
+
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(log) if log else _pilot_log(Path(tmp))
         replay_log(str(path))  # warm: imports, compiled step
         t0 = time.perf_counter()
         res = replay_log(str(path))
         wall = time.perf_counter() - t0
-    from motorlab.logging.reader import salvage
-    from motorlab_analysis.replay import read_trials
-
-    shown = sum(t.duration_s for t in read_trials(salvage(str(path))))
+        shown = sum(t.duration_s for t in read_trials(salvage(str(path))))
     frames = sum(t.frames for t in res.trials)
     print(f"replay: {len(res.trials)} trials, {frames} frames, {shown:.1f} s of motion in {wall:.2f} s = "
           f"{shown / wall:.1f}x real time (all reproduce: {res.ok}, largest angle difference "
