@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -239,3 +240,77 @@ def test_architecture_table_lists_every_topic_schema_and_field():
         assert f"`{name}`" in row
         for field in SCHEMAS[name]["properties"]:
             assert field in row, f"{topic}: field {field!r} not documented"
+
+
+def _session_with_chunks(path, n=2000):
+    """A complete log of many small chunks: (path, messages written per topic)."""
+    log = SessionLog(path, chunk_bytes=2048)
+    log.metadata("session", {"participant": "P01"})
+    written = {"/target/state": 0, "/render/frames": 0}
+    for i in range(n):
+        log.write("/target/state", {"trial_index": 0, "t": i / 60, "state": {"i": i}}, i * 1_000_000)
+        written["/target/state"] += 1
+        if i % 10 == 0:
+            log.write("/render/frames", {"frame": i, "t_flip_ns": i, "interval_ns": None, "dropped": False}, i * 1_000_000)
+            written["/render/frames"] += 1
+    log.close()
+    return written
+
+
+def test_recover_drops_a_chunk_whose_crc_fails_counts_its_messages_and_exits_1(tmp_path, capsys):
+    p = tmp_path / "s.mcap"
+    written = _session_with_chunks(p)
+    with open(p, "rb") as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    assert len(chunks) > 5
+    victim = chunks[len(chunks) // 2]
+    data = bytearray(p.read_bytes())
+    data[victim.chunk_start_offset + victim.chunk_length // 2] ^= 0xFF  # one flipped byte inside its records
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    out = tmp_path / "fixed.mcap"
+    assert cli_main(["recover", str(bad), "-o", str(out)]) == 1
+    text = capsys.readouterr().out
+    with open(out, "rb") as fh:
+        kept = {t: 0 for t in written}
+        for _, ch, m in make_reader(fh).iter_messages():
+            json.loads(m.data)  # everything written out decodes
+            kept[ch.topic] += 1
+    lost = {t: written[t] - kept[t] for t in written}
+    first, last = victim.message_start_time // 1_000_000, victim.message_end_time // 1_000_000  # the chunk held i in [first, last]
+    assert lost == {"/target/state": last - first + 1, "/render/frames": sum(1 for i in range(first, last + 1) if i % 10 == 0)}
+    s = salvage(bad)
+    assert s.dropped_chunks == 1 and s.dropped == {t: n for t, n in lost.items() if n}  # counted by topic, exactly the loss
+    assert "CORRUPT: left out 1 chunk(s)" in text
+    assert re.search(rf"/target/state\s+{lost['/target/state']}\n", text.split("CORRUPT")[1])
+
+
+def test_recover_of_a_torn_tail_alone_exits_0_and_reports_no_corruption(tmp_path, capsys):
+    p = tmp_path / "s.mcap"
+    _session_with_chunks(p, n=500)
+    data = p.read_bytes()
+    torn = tmp_path / "torn.mcap"
+    torn.write_bytes(data[: len(data) // 2])  # a kill: no footer, the last chunk cut
+    assert cli_main(["recover", str(torn), "-o", str(tmp_path / "o.mcap")]) == 0
+    text = capsys.readouterr().out
+    assert "torn" in text and "CORRUPT" not in text
+
+
+def test_recover_drops_json_messages_that_do_not_decode_and_exits_1(tmp_path, capsys):
+    from mcap.writer import Writer
+
+    p = tmp_path / "j.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        sid = w.register_schema("motorlab.TargetState", "jsonschema", b"{}")
+        cid = w.register_channel("/target/state", "json", sid)
+        for i, blob in enumerate([b'{"t": 0}', b'{"t": 1', b'{"t": 2}', b"\xff\xfe"]):
+            w.add_message(cid, log_time=i, data=blob, publish_time=i)
+        w.finish()
+    out = tmp_path / "o.mcap"
+    assert cli_main(["recover", str(p), "-o", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "left out 2 JSON messages that do not decode" in text
+    with open(out, "rb") as fh:
+        assert [json.loads(m.data)["t"] for _, _, m in make_reader(fh).iter_messages()] == [0, 2]

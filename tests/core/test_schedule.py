@@ -105,7 +105,7 @@ def test_seeds_depend_on_study_seed_and_key_only(tmp_path):
     seeds1 = {t.key: t.seed for t in p1.trials}
     assert all(seeds1[t.key] == t.seed for t in p3.trials if t.key in seeds1)
     assert len(p3.trials) == len(p1.trials) + 3
-    assert all(0 <= t.seed < 2**63 for t in p3.trials)
+    assert all(0 <= t.seed < 2**53 for t in p3.trials)  # exact as JSON numbers in JavaScript readers
 
 
 def test_random_condition_order_is_seeded_and_varies(tmp_path):

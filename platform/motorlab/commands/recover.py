@@ -10,7 +10,9 @@ def register(sub) -> None:
         "recover",
         help="rewrite a torn session log (no footer, torn last chunk) into a valid MCAP file",
         description="Keeps every complete record (schemas, channels, messages, metadata, attachments) "
-        "of LOG.mcap and writes them as a valid, indexed MCAP file OUT.mcap. The input is never modified.",
+        "of LOG.mcap and writes them as a valid, indexed MCAP file OUT.mcap. The input is never modified. "
+        "A torn end (the writer was killed) is not an error: exit 0. A complete chunk whose CRC does not match, "
+        "or a JSON message that does not decode, is corruption: it is left out, counted by topic, and the exit status is 1.",
     )
     p.add_argument("log", metavar="LOG.mcap", help="the (possibly torn) session log")
     p.add_argument("-o", "--output", metavar="OUT.mcap", required=True, help="where to write the recovered log")
@@ -27,8 +29,19 @@ def run(args) -> int:
           f"metadata: {', '.join(r.metadata) or 'none'}, attachments: {', '.join(r.attachments) or 'none'}")
     if r.first_ns is not None:
         print(f"time span: {r.first_ns / 1e9:.3f} s to {r.last_ns / 1e9:.3f} s on the session clock ({(r.last_ns - r.first_ns) / 1e9:.3f} s)")
-    width = max((len(t) for t in r.messages_per_topic), default=5)
-    for topic, n in r.messages_per_topic.items():
-        print(f"  {topic.ljust(width)}  {n}")
+    _print_counts(r.messages_per_topic)
+    if r.dropped_chunks:
+        print(f"CORRUPT: left out {r.dropped_chunks} chunk(s) whose CRC does not match or that do not decompress, "
+              f"with {sum(r.dropped_per_topic.values())} messages:")
+        _print_counts(r.dropped_per_topic)
+    if r.undecodable_per_topic:
+        print(f"CORRUPT: left out {sum(r.undecodable_per_topic.values())} JSON messages that do not decode:")
+        _print_counts(r.undecodable_per_topic)
     print(f"wrote {r.output}")
-    return 0
+    return 1 if r.corrupt else 0
+
+
+def _print_counts(per_topic: dict[str, int]) -> None:
+    width = max((len(t) for t in per_topic), default=5)
+    for topic, n in per_topic.items():
+        print(f"  {topic.ljust(width)}  {n}")

@@ -112,10 +112,12 @@ def interrupted_message(args, pid: str, path: Path) -> str:
 
 
 def run(args) -> int:
+    from dataclasses import replace
+
     from rich.console import Console
 
-    from ..protocol import load_protocol, ledger_path, output_path, participants, plan_session
-    from ..protocol.seeds import derive_seed
+    from ..protocol import TrialSpec, load_protocol, ledger_path, output_path, participants, plan_session
+    from ..protocol.seeds import derive_seed, trial_seed
     from ..scheduler import SessionConfig, SessionRunner
     from ..scheduler.hit_latency import describe as describe_latency
     from ..scheduler.resume import existing_parts, prepare_resume, read_outcomes
@@ -142,7 +144,7 @@ def run(args) -> int:
         trials = plan.trials
         parts = existing_parts(base)
         finished: dict[int, dict[str, Any]] = {}
-        part, path, earlier = 1, base, []
+        part, path, earlier, legacy_seeds = 1, base, [], False
         if parts and not args.resume:
             raise BadInput(f"{parts[-1][1]}: a log for participant {pid} session {args.session} already exists; "
                            "pass --resume to continue it, or choose another --out")
@@ -153,6 +155,11 @@ def run(args) -> int:
             for w in st.warnings:
                 err.print(f"[yellow]warning:[/] {w}")
             finished, part, path, earlier = st.finished, st.next_part, st.next_path, [str(p) for p in st.parts]
+            if st.legacy_seeds:  # a log from before seeds fit in 53 bits: the session keeps its own seeds
+                legacy_seeds = True
+                plan = replace(plan, items=[replace(t, seed=trial_seed(protocol.seed, pid, args.session, t.key, legacy=True))
+                                            if isinstance(t, TrialSpec) else t for t in plan.items])
+                trials = plan.trials
             if len(finished) >= len(trials):
                 out.print(f"{pid}: all {len(trials)} trials already finished in {', '.join(earlier)}; nothing to resume")
                 continue
@@ -175,7 +182,7 @@ def run(args) -> int:
             earlier_parts=earlier,
             # Sensors (the synthetic shooter) draw per participant and session, so two
             # participants never shoot identically; per-trial streams derive from this.
-            seed=derive_seed(int(protocol.seed), pid, args.session, "sensors"),
+            seed=derive_seed(int(protocol.seed), pid, args.session, "sensors", legacy=legacy_seeds),
             protocol_json=resolved,
             protocol_yaml=raw_yaml,
             protocol_path=str(Path(args.protocol).resolve()),

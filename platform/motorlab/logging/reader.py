@@ -4,6 +4,11 @@ A log whose writer died has no footer and usually a torn last chunk.
 ``mcap.reader.make_reader`` refuses such a file; ``StreamReader`` yields
 every complete record and then raises at the torn end, which we catch.
 Everything here therefore works on complete and torn files alike.
+
+A tear is not corruption. A complete chunk whose CRC does not match (or
+that does not decompress) is: it is left out whole, and the messages its
+message indexes list are counted by topic (``Salvage.dropped``), as are
+JSON messages that do not decode (:func:`drop_undecodable`).
 """
 
 from __future__ import annotations
@@ -15,8 +20,8 @@ from dataclasses import dataclass, field
 from typing import Any, Iterator
 
 from mcap.exceptions import InvalidMagic
-from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, MessageIndex, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from ..errors import BadInput
 
@@ -36,6 +41,17 @@ class Salvage:
     attachments: list[Attachment] = field(default_factory=list)
     complete: bool = False  # True when the footer was reached
     torn_reason: str = ""
+    dropped_chunks: int = 0  # complete chunks left out: CRC mismatch or not decompressible
+    dropped_by_channel: Counter = field(default_factory=Counter)  # their messages, by channel id
+    undecodable: Counter = field(default_factory=Counter)  # topic -> JSON messages left out (drop_undecodable)
+
+    @property
+    def dropped(self) -> dict[str, int]:
+        """topic -> messages left out with a corrupt chunk (channel id where no channel record survived)."""
+        out: Counter = Counter()
+        for cid, n in self.dropped_by_channel.items():
+            out[self.channels[cid].topic if cid in self.channels else f"channel {cid}"] += n
+        return dict(sorted(out.items()))
 
     def topic(self, msg: Message) -> str:
         return self.channels[msg.channel_id].topic
@@ -81,24 +97,26 @@ def salvage(path: str | os.PathLike) -> Salvage:
     size = os.path.getsize(path)
     with open(path, "rb") as fh:
         # A torn length field can claim gigabytes; nothing real is larger than the file.
-        reader = StreamReader(fh, record_size_limit=max(size, 1024))
+        reader = StreamReader(fh, record_size_limit=max(size, 1024), emit_chunks=True)
+        after_bad_chunk = False  # message indexes follow their chunk
         try:
             for rec in reader.records:
-                if isinstance(rec, Message):
-                    if rec.channel_id in out.channels:
-                        out.messages.append(rec)
-                elif isinstance(rec, Schema):
-                    out.schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    out.channels[rec.id] = rec
-                elif isinstance(rec, Metadata):
-                    out.metadata.append(rec)
-                elif isinstance(rec, Attachment):
-                    out.attachments.append(rec)
-                elif isinstance(rec, Header):
-                    out.header = rec
-                elif isinstance(rec, Footer):
-                    out.complete = True
+                if isinstance(rec, MessageIndex):
+                    if after_bad_chunk:
+                        out.dropped_by_channel[rec.channel_id] += len(rec.records)
+                    continue
+                after_bad_chunk = False
+                if isinstance(rec, Chunk):
+                    try:
+                        inner = breakup_chunk(rec, validate_crc=True)
+                    except Exception:  # a complete chunk that fails its CRC or does not decompress: corrupt
+                        out.dropped_chunks += 1
+                        after_bad_chunk = True
+                        continue
+                    for r in inner:
+                        _take(out, r)
+                else:
+                    _take(out, rec)
         except InvalidMagic as exc:
             if out.header is None:
                 raise BadInput(f"{path}: not an MCAP file ({exc})") from exc
@@ -106,6 +124,40 @@ def salvage(path: str | os.PathLike) -> Salvage:
         except Exception as exc:  # the torn end: EOF inside a record, bad length, bad chunk
             out.torn_reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
     return out
+
+
+def _take(out: Salvage, rec) -> None:
+    if isinstance(rec, Message):
+        if rec.channel_id in out.channels:
+            out.messages.append(rec)
+    elif isinstance(rec, Schema):
+        out.schemas[rec.id] = rec
+    elif isinstance(rec, Channel):
+        out.channels[rec.id] = rec
+    elif isinstance(rec, Metadata):
+        out.metadata.append(rec)
+    elif isinstance(rec, Attachment):
+        out.attachments.append(rec)
+    elif isinstance(rec, Header):
+        out.header = rec
+    elif isinstance(rec, Footer):
+        out.complete = True
+
+
+def drop_undecodable(s: Salvage) -> Salvage:
+    """Leave out JSON messages that do not decode (counted by topic in ``s.undecodable``); returns s."""
+    keep = []
+    for m in s.messages:
+        ch = s.channels[m.channel_id]
+        if ch.message_encoding == "json":
+            try:
+                json.loads(m.data)
+            except ValueError:
+                s.undecodable[ch.topic] += 1
+                continue
+        keep.append(m)
+    s.messages = keep
+    return s
 
 
 @dataclass
@@ -121,10 +173,18 @@ class RecoverySummary:
     attachments: list[str]
     schemas: int
     channels: int
+    dropped_chunks: int = 0
+    dropped_per_topic: dict[str, int] = field(default_factory=dict)  # in corrupt chunks
+    undecodable_per_topic: dict[str, int] = field(default_factory=dict)  # JSON that does not decode
 
     @property
     def messages(self) -> int:
         return sum(self.messages_per_topic.values())
+
+    @property
+    def corrupt(self) -> bool:
+        """Something complete was left out (a tear alone is not corruption)."""
+        return bool(self.dropped_chunks or self.undecodable_per_topic)
 
 
 def write_salvage(s: Salvage, out_path: str | os.PathLike) -> None:
@@ -154,7 +214,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike) -> RecoverySummary:
     src, dst = os.fspath(src), os.fspath(dst)
     if os.path.abspath(src) == os.path.abspath(dst):
         raise BadInput(f"-o {dst}: the output must differ from the input (the input is the only copy of the data)")
-    s = salvage(src)
+    s = drop_undecodable(salvage(src))
     tmp = dst + ".tmp"
     try:
         write_salvage(s, tmp)
@@ -182,6 +242,9 @@ def summarise(s: Salvage, output: str = "") -> RecoverySummary:
         attachments=[a.name for a in s.attachments],
         schemas=len(s.schemas),
         channels=len(s.channels),
+        dropped_chunks=s.dropped_chunks,
+        dropped_per_topic=s.dropped,
+        undecodable_per_topic=dict(sorted(s.undecodable.items())),
     )
 
 

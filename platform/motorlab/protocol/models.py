@@ -148,7 +148,7 @@ class Block(_Model):
 class Protocol(_Model):
     study: Name
     description: str = ""
-    seed: int = Field(ge=0, le=2**63 - 1)
+    seed: int = Field(ge=0, le=2**53 - 1)  # written to logs: exact in JavaScript readers
     output: Annotated[str, StringConstraints(min_length=1, max_length=500)] = DEFAULT_OUTPUT
     display: Display = Field(default_factory=Display)
     scene: SceneLog = Field(default_factory=SceneLog)

@@ -16,7 +16,7 @@ from ..errors import BadInput
 from .counterbalance import assign_order
 from .models import DEFAULT_ACTIVATOR_TIMEOUT_S, DEFAULT_OUTPUT, Block, Protocol, ScreenSpec
 from .plugins import Declared, Resolver, declaration, default_resolver, resolve_values
-from .seeds import derive_seed, rng
+from .seeds import rng, trial_seed
 
 LEDGER_NAME = "counterbalancing-ledger.json"
 # For the duration estimate: how long a "wait for hit" screen usually stays up.
@@ -216,7 +216,7 @@ def _block_trials(protocol: Protocol, block: Block, block_index: int, pid: str, 
                 timeout_s=float(timeout),
                 iti_s=float(iti),
                 end_condition=end,
-                seed=derive_seed(protocol.seed, pid, session, key),
+                seed=trial_seed(protocol.seed, pid, session, key),
                 activator_timeout_s=float(act_timeout),
                 activator_repeats=int(act_repeats),
             ))

@@ -20,7 +20,8 @@ from typing import Any
 
 from ..errors import BadInput
 from ..logging import schemas
-from ..logging.reader import RecoverySummary, finished_trials, salvage, summarise, trial_events, write_salvage
+from ..protocol.seeds import is_legacy_seed_of
+from ..logging.reader import RecoverySummary, drop_undecodable, finished_trials, salvage, summarise, trial_events, write_salvage
 
 
 def part_path(base: Path, part: int) -> Path:
@@ -47,12 +48,13 @@ class ResumeState:
     parts: list[Path]
     repaired: list[RecoverySummary] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    legacy_seeds: bool = False  # written before seeds fit in 53 bits: continue with the 63-bit ones
 
 
 def repair_in_place(path: Path) -> RecoverySummary | None:
     """Rewrite a torn part into a valid file (keeping the original as .torn); None if it was complete."""
-    s = salvage(path)
-    if s.complete:
+    s = drop_undecodable(salvage(path))
+    if s.complete and not s.dropped_chunks and not s.undecodable:
         return None
     tmp = path.with_name(path.name + ".recovering")
     write_salvage(s, tmp)
@@ -76,6 +78,7 @@ def prepare_resume(base: Path, participant: str, plan_trials: list[Any]) -> Resu
     finished: dict[int, dict[str, Any]] = {}
     repaired: list[RecoverySummary] = []
     warnings: list[str] = []
+    legacy_seeds = False
     for _, path in parts:
         r = repair_in_place(path)
         if r is not None:
@@ -89,7 +92,10 @@ def prepare_resume(base: Path, participant: str, plan_trials: list[Any]) -> Resu
         for idx, ev in finished_trials(s).items():
             plan = by_index.get(idx)
             seen = prepared.get(idx, ev)
-            if plan is None or str(seen.get("trial_key")) != str(plan.key) or int(seen.get("seed", plan.seed)) != int(plan.seed):
+            logged = int(seen.get("seed", plan.seed if plan is not None else 0))
+            legacy = plan is not None and is_legacy_seed_of(logged, int(plan.seed))
+            legacy_seeds = legacy_seeds or legacy
+            if plan is None or str(seen.get("trial_key")) != str(plan.key) or (logged != int(plan.seed) and not legacy):
                 want = f"{plan.key!r} seed {plan.seed}" if plan is not None else "no such trial"
                 raise BadInput(
                     f"{path}: trial {idx + 1} was run as {seen.get('trial_key')!r} seed {seen.get('seed')}, but the protocol now plans "
@@ -101,7 +107,7 @@ def prepare_resume(base: Path, participant: str, plan_trials: list[Any]) -> Resu
                 continue
             finished[idx] = {**ev, "_part_path": str(path)}
     next_part = (parts[-1][0] + 1) if parts else 1
-    return ResumeState(finished, next_part, part_path(base, next_part), [p for _, p in parts], repaired, warnings)
+    return ResumeState(finished, next_part, part_path(base, next_part), [p for _, p in parts], repaired, warnings, legacy_seeds)
 
 
 def read_outcomes(paths: list[Path]) -> dict[int, dict[str, Any]]:
