@@ -320,3 +320,39 @@ class ModelExtension:
     description: str
     apply: Any  # Callable[[base, dict[str, float]], base]
     version: str = "1"
+
+
+# ---------------------------------------------------------------------------
+# Measured-trial model (what `platform diagnose` simulates recorded trials with)
+# ---------------------------------------------------------------------------
+
+
+class MeasuredModel(ABC):
+    """A target's model of recorded trials, found as the object ``MODEL`` of the module
+    ``<target's top-level package>.measured`` (the Death Star's: ``deathstar.measured.MODEL``).
+
+    Rows pair one trial with one parameter set, so a whole fit iteration is one
+    vectorised call; ``base_params`` builds a row's parameters from a dataset's
+    nominal values, and model extensions change them (``ModelExtension.apply``).
+    """
+
+    outputs: ClassVar[tuple[str, ...]]  # names of the measured quantities, e.g. ("theta1", "theta2")
+    periods: ClassVar[tuple[float | None, ...]]  # per output: residuals compared modulo this (None: not periodic)
+    parameter_names: ClassVar[tuple[str, ...]]  # what a dataset's ``parameters`` block may set
+
+    @abstractmethod
+    def base_params(self, nominal: Mapping[str, float], shot_to_departure_s: float, where: str = "dataset.yaml") -> Any:
+        """Parameters of one row from nominal values (BadInput naming ``where`` for unknown names)."""
+
+    @abstractmethod
+    def simulate(self, shots: Sequence[Sequence[tuple[float, int]]], params: Sequence[Any], t_out: Any,
+                 method: str = "rk4", dt: float | None = None) -> Any:
+        """Row i: trial ``shots[i]`` under ``params[i]``, sampled at ``t_out`` -> (N, M, len(outputs)); NaN rows
+        where an integration blows up."""
+
+
+def missing_members(obj: Any, interface: type) -> list[str]:
+    """Names an interface declares (annotated attributes, abstract methods) that ``obj`` lacks."""
+    declared = [n for n in getattr(interface, "__annotations__", {}) if not n.startswith("_")]
+    declared += sorted(getattr(interface, "__abstractmethods__", ()))
+    return [n for n in declared if not hasattr(obj, n)]

@@ -25,6 +25,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from motorlab.api import MeasuredModel
 from motorlab.errors import BadInput
 
 from . import dynamics
@@ -71,7 +72,7 @@ class MeasuredParams:
         return MeasuredParams(self.star.with_(**star) if star else self.star, replace(self.observation, **obs) if obs else self.observation)
 
 
-class DeathStarMeasuredModel:
+class DeathStarMeasuredModel(MeasuredModel):
     """Measured outputs theta1, theta2 (rad) of Death Star trials."""
 
     outputs = ("theta1", "theta2")

@@ -13,6 +13,7 @@ import importlib
 from typing import Any
 
 from motorlab import registry
+from motorlab.api import MeasuredModel, missing_members
 from motorlab.errors import PluginError
 
 
@@ -45,4 +46,8 @@ def measured_model(target: str) -> Any:
         ) from None
     if not hasattr(module, "MODEL"):
         raise PluginError(f"{module_name} defines no MODEL object (the measured-trial model of target {target!r})")
+    missing = missing_members(module.MODEL, MeasuredModel)
+    if missing:
+        raise PluginError(f"{module_name}.MODEL (the measured-trial model of target {target!r}) lacks {', '.join(missing)}; "
+                          "it must implement motorlab.api.MeasuredModel")
     return module.MODEL
