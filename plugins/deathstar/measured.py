@@ -28,7 +28,7 @@ import numpy as np
 from motorlab.api import MeasuredModel
 from motorlab.errors import BadInput
 
-from . import dynamics
+from . import dynamics, terms as term_library
 from .dynamics import StarParams
 
 
@@ -79,6 +79,19 @@ class DeathStarMeasuredModel(MeasuredModel):
     # Both outputs are angles: residuals are compared modulo a full turn.
     periods = (2.0 * math.pi, 2.0 * math.pi)
     parameter_names = tuple(k for k in dynamics.TABLE1 if k != "shot_to_departure_s")
+    terms = term_library.LIBRARY  # what `diagnose` may discover beyond the named causes
+
+    @staticmethod
+    def named_equivalent(coefficients: Mapping[str, float], base: "MeasuredParams") -> tuple[str, dict[str, float]] | None:
+        """The named cause a set of library-term coefficients re-expresses exactly, if any."""
+        return term_library.as_named(coefficients, float(base.b1), float(base.b2))
+
+    @staticmethod
+    def write_extension(path, cause: str, parameters: Mapping[str, float], term_values, fitted_on: Mapping[str, Any]):
+        """The final model as a model-extension file that `simulate --extension` and `replay --extension` read."""
+        from .extension_file import save
+
+        return save(path, cause, parameters, term_values, fitted_on)
 
     def base_params(self, nominal: Mapping[str, float], shot_to_departure_s: float, where: str = "dataset.yaml") -> MeasuredParams:
         """Nominal parameters from a dataset's ``parameters`` block (Table 1 fills the rest), seen as simulated."""

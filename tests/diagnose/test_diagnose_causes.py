@@ -8,16 +8,19 @@ import numpy as np
 import pytest
 
 from motorlab_analysis.diagnose import diagnose
-from motorlab_analysis.diagnose.pipeline import jackknife_se, score
+from motorlab_analysis.diagnose.evaluation import jackknife_se
+from motorlab_analysis.diagnose.pipeline import score
 from motorlab_analysis.synthetic_datasets import make_dataset
 
-SPEC_KEYS = {"cause", "parameters", "baseline_rms_rad", "extended_rms_rad", "gain", "validation", "candidates"}
+SPEC_KEYS = {"cause", "parameters", "baseline_rms_rad", "extended_rms_rad", "gain", "validation", "candidates",
+             "terms", "noise_rms_rad", "at_noise_floor", "extended_rms_as_heard_rad", "baseline_rms_as_heard_rad", "selection"}
 REALISTIC = dict(n_trials=4, noise_rad=0.008, outlier_fraction=0.02, gap_fraction=0.02, jitter_s=0.004)
 
 
 def _check_report_shape(rep):
     assert set(rep) == SPEC_KEYS
-    assert set(rep["baseline_rms_rad"]) == set(rep["extended_rms_rad"]) == {"theta1", "theta2"}
+    assert set(rep["baseline_rms_rad"]) == set(rep["extended_rms_rad"]) == set(rep["noise_rms_rad"]) == {"theta1", "theta2"}
+    assert rep["at_noise_floor"] == all(rep["extended_rms_rad"][k] <= 1.1 * rep["noise_rms_rad"][k] for k in ("theta1", "theta2"))
     assert rep["validation"] == "leave-one-trial-out"
     names = [c["cause"] for c in rep["candidates"]]
     assert {"none", "coulomb_friction", "plate_departure", "arm_inertia", "shot_delay", "viscous_damping"} <= set(names)
@@ -44,6 +47,7 @@ def _check_found(truth, d):
     oracle_gain = d.baseline.heldout_rms / oracle_rms
     assert oracle_gain > 1.05  # the effect is really there at this magnitude
     assert rep["gain"] >= 0.8 * oracle_gain, (rep["gain"], oracle_gain)
+    assert rep["at_noise_floor"], (rep["extended_rms_rad"], rep["noise_rms_rad"])
     # outliers (2 % of frames, >= 0.15 rad) were found and set aside; the noise level was measured right
     assert 0.015 <= d.noise.outlier_fraction <= 0.03
     assert d.noise.sigma == pytest.approx(truth["noise_rad"], rel=0.15)
@@ -74,6 +78,7 @@ def test_no_effect_means_none(tmp_path):
     assert d.report["cause"] == "none", d.report["candidates"]
     assert d.report["parameters"] == {} and d.report["gain"] == 1.0
     assert d.report["extended_rms_rad"] == d.report["baseline_rms_rad"]
+    assert d.report["at_noise_floor"] and d.report["terms"] == []
 
 
 def test_low_frame_rate_23_976(tmp_path):

@@ -1,16 +1,19 @@
-"""Selection rules that need no simulation: folds, and when an extension earns its parameters."""
+"""Selection rules that need no simulation: folds, when a model earns its parameters, combinations."""
 
 import numpy as np
 import pytest
 
 from motorlab.errors import BadInput
+from motorlab_analysis.diagnose.evaluation import Candidate, Score
 from motorlab_analysis.diagnose.fitting import soft_l1, wrap
-from motorlab_analysis.diagnose.pipeline import REL_MARGIN, Candidate, earns_parameters, make_folds
+from motorlab_analysis.diagnose.pipeline import make_folds
+from motorlab_analysis.diagnose.selection import REL_MARGIN, beats, every_member_earns, pair_plan, pick, triple_plan
 
 
 def _cand(name, per_trial, n_params=1):
     per = np.asarray(per_trial, float)
-    return Candidate(name, n_params, {}, float(np.sqrt(np.mean(per**2))), {}, [], heldout_rms_by_trial=list(per))
+    s = Score(float(np.sqrt(np.mean(per**2))), {}, list(per))
+    return Candidate(name, None, n_params, {}, s, s, [])
 
 
 def test_folds_cover_every_trial_once():
@@ -26,11 +29,29 @@ def test_one_lucky_chaotic_trial_does_not_earn_parameters():
     base = _cand("none", [0.010, 0.010, 0.010, 0.040], 0)
     lucky = _cand("x", [0.0101, 0.0100, 0.0102, 0.020])  # pooled RMS much better, but only on one trial
     assert lucky.heldout_rms < (1 - REL_MARGIN) * base.heldout_rms
-    assert not earns_parameters(lucky, base)
+    assert not beats(lucky, base)
     real = _cand("y", [0.008, 0.0085, 0.008, 0.030])
-    assert earns_parameters(real, base)
+    assert beats(real, base)
     tiny = _cand("z", [0.0099, 0.0099, 0.0099, 0.0396])  # 1 % better everywhere: inside the margin
-    assert not earns_parameters(tiny, base)
+    assert not beats(tiny, base)
+
+
+def test_a_combination_is_named_only_when_every_member_earns():
+    base = _cand("none", [0.04, 0.04, 0.04], 0)
+    a, b, c = _cand("a", [0.02] * 3), _cand("b", [0.03] * 3), _cand("c", [0.039] * 3)
+    d = _cand("d", [0.041] * 3)
+    # the best earner (a) is paired with every other cause, even one that does not earn alone (it may be masked);
+    # the earners (a, b) with each other; d and c, neither of them the best, are not paired
+    assert pair_plan([a, b, c, d], base) == [("a", "b"), ("a", "c"), ("a", "d")]
+    by = {(): base, ("a",): a, ("b",): b, ("c",): c}
+    ab = _cand("a+b", [0.010] * 3, 2)
+    passenger = _cand("a+b", [0.0199] * 3, 2)  # no better than a alone: b rides along
+    by[("a", "b")] = ab
+    assert every_member_earns(ab, by) and not every_member_earns(passenger, by)
+    assert pick([base, a, b, ab]) is ab
+    # within the tie margin, fewer parameters wins
+    assert pick([base, _cand("a", [0.0100] * 3), _cand("a+b", [0.00995] * 3, 2)]).name == "a"
+    assert triple_plan([ab], by) == []  # a triple needs all three of its pairs to have earned
 
 
 def test_residual_wrap_and_loss():

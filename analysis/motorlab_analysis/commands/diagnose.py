@@ -17,6 +17,11 @@ def register(sub) -> None:
     p.add_argument("dataset", metavar="DATASET_DIR", help="folder with dataset.yaml and the trial CSV files")
     p.add_argument("--json", metavar="REPORT.json", help="write the JSON report here")
     p.add_argument("--plot", metavar="FIG.png", help="write a figure of model vs data for a held-out trial")
+    p.add_argument("--extension-out", metavar="EXT.json", dest="extension_out",
+                   help="write the final model (named, compound or discovered, with fitted values) as a model-extension file "
+                   "that `platform simulate --extension` and `platform replay --extension` accept")
+    p.add_argument("--no-discovery", action="store_true", dest="no_discovery",
+                   help="do not search the term library when no named cause reaches the noise floor")
     p.add_argument("--extensions", metavar="NAMES", help="comma-separated model extensions to consider (default: all installed)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary (the JSON report is still written)")
     p.set_defaults(func=run)
@@ -37,8 +42,13 @@ def run(args) -> int:
         if "none" not in names:
             names.insert(0, "none")
     err = Console(stderr=True)
+    if args.extension_out:
+        from motorlab.cliargs import output_file
+
+        output_file(args.extension_out, option="--extension-out")  # refuse a bad path before minutes of fitting
+    opts = dict(extension_names=names, discover_terms=not args.no_discovery)
     if args.quiet:
-        result = diagnose(args.dataset, extension_names=names)
+        result = diagnose(args.dataset, **opts)
     else:
         with Progress(TextColumn("[bold]diagnose[/] {task.description}"), BarColumn(), TimeElapsedColumn(), console=err, transient=True) as prog:
             task = prog.add_task("reading", total=1.0)
@@ -46,9 +56,13 @@ def run(args) -> int:
             def on_progress(label: str, done: float, total: float) -> None:
                 prog.update(task, description=label, completed=done / total)
 
-            result = diagnose(args.dataset, extension_names=names, on_progress=on_progress)
+            result = diagnose(args.dataset, on_progress=on_progress, **opts)
     if args.json:
         report.write_json(result, args.json)
+    if args.extension_out:
+        from ..diagnose.pipeline import write_extension
+
+        write_extension(result, args.extension_out)
     if args.plot:
         figure.plot(result, args.plot)
     if not args.quiet:
@@ -58,4 +72,6 @@ def run(args) -> int:
             out.print(f"report: {args.json}")
         if args.plot:
             out.print(f"figure: {args.plot}")
+        if args.extension_out:
+            out.print(f"model extension: {args.extension_out} (simulate it: platform simulate EVENTS.csv -o OUT.csv --extension {args.extension_out})")
     return 0

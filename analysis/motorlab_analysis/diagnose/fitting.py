@@ -69,11 +69,17 @@ class TrialData:
         return [ev[0]] + [(t + float(o), lab) for (t, lab), o in zip(ev[1:], offsets)]
 
     def residuals(self, trial: int, prediction_on_grid: np.ndarray) -> np.ndarray:
-        """(M, K) wrapped residual data - model for one trial; NaN where unusable or the model diverged."""
+        """(M, K) wrapped residual data - model for one trial; NaN where the sample is unusable.
+
+        Where the model diverged (non-finite prediction) on a usable sample the
+        residual is pi, as wrong as an angle can be: the fit and every RMS
+        score a divergence the same way, so a candidate cannot improve its
+        RMS by blowing up on the samples it fails on."""
         pred = prediction_on_grid[self.index[trial]]
         r = self.values[trial] - pred
         for k, period in enumerate(self.periods):
             r[:, k] = wrap(r[:, k], period)
+        r[~np.isfinite(r)] = np.pi
         r[~self.masks[trial]] = np.nan
         return r
 
@@ -109,9 +115,11 @@ class Problem:
     trial's first, which defines its clock) gets its own nuisance offset with
     a Gaussian prior of that width: heard shot times jitter by a few ms, and
     in a chaotic system that error, not the camera noise, is what limits how
-    well shared parameters are determined. The offsets are fitted only on
-    training trials; held-out trials are always predicted from their heard
-    times as recorded.
+    well shared parameters are determined. The offsets of a training trial
+    are fitted with the shared parameters. A held-out trial never informs
+    the shared parameters; its own offsets are calibrated afterwards with
+    the shared parameters fixed (``evaluation``), and its RMS is reported
+    both that way and with the heard times as recorded.
     """
 
     extension: Any
@@ -205,19 +213,8 @@ class Problem:
 
 
 def _trial_residuals(data: TrialData, trial: int, pred: np.ndarray) -> np.ndarray:
-    v = data.residuals(trial, pred)[data.masks[trial]]
-    return np.where(np.isfinite(v), v, np.pi)  # a diverged model is as wrong as an angle can be
-
-
-def _stacked_residuals(data: TrialData, trials: np.ndarray, preds: Sequence[np.ndarray]) -> np.ndarray:
-    """Concatenated residuals of the usable samples (model divergence -> large finite residual)."""
-    parts = []
-    for trial, pred in zip(trials, preds):
-        r = data.residuals(int(trial), pred)
-        m = data.masks[int(trial)]
-        v = r[m]
-        parts.append(np.where(np.isfinite(v), v, np.pi))  # a diverged model is as wrong as an angle can be
-    return np.concatenate(parts) if parts else np.zeros(0)
+    """Residuals of a trial's usable samples, flattened (a divergence counts as pi, see TrialData.residuals)."""
+    return data.residuals(trial, pred)[data.masks[trial]]
 
 
 def grid_values(extension: Any, n_per_dim: int) -> np.ndarray:
@@ -229,17 +226,21 @@ def grid_values(extension: Any, n_per_dim: int) -> np.ndarray:
     }[n_per_dim]
     axes = []
     for p in extension.parameters:
-        vals = sorted(set([float(p.default)] + [p.low + (p.high - p.low) * f for f in q]))
+        if p.low < 0 < p.high:  # a signed parameter (an offset): "no effect" is 0, in the middle
+            reach = max(-p.low, p.high)
+            vals = sorted({float(p.default)} | {float(np.clip(s * reach * f, p.low, p.high)) for f in q for s in (-1, 1)})
+        else:
+            vals = sorted(set([float(p.default)] + [p.low + (p.high - p.low) * f for f in q]))
         axes.append(vals)
     mesh = np.meshgrid(*axes, indexing="ij")
     return np.stack([m.ravel() for m in mesh], axis=1)
 
 
-def coarse_costs(sim: Simulator, data: TrialData, extensions: Sequence[Any], base: Any, f_scale: float):
+def coarse_costs(sim: Simulator, data: TrialData, extensions: Sequence[Any], base: Any, f_scale: float, n_per_dim: int | None = None):
     """Robust cost of every grid point of every extension, per trial: {name: (points (P,k), costs (P, T))}."""
     rows, spans = [], []
     for ext in extensions:
-        pts = grid_values(ext, 15 if len(ext.parameters) == 1 else 6)
+        pts = grid_values(ext, n_per_dim or (15 if len(ext.parameters) == 1 else 6))
         start = len(rows)
         names = [p.name for p in ext.parameters]
         for x in pts:
@@ -252,7 +253,7 @@ def coarse_costs(sim: Simulator, data: TrialData, extensions: Sequence[Any], bas
         costs = np.zeros((len(pts), data.n_trials))
         for a in range(len(pts)):
             for i in range(data.n_trials):
-                r = _stacked_residuals(data, np.array([i]), [preds[start + a * data.n_trials + i]])
+                r = _trial_residuals(data, i, preds[start + a * data.n_trials + i])
                 costs[a, i] = soft_l1(r, f_scale).sum()
         out[ext.name] = (pts, costs)
     return out
@@ -262,8 +263,10 @@ def _lm_step(p: Problem) -> np.ndarray:
     """Projected Levenberg-Marquardt step on the IRLS-weighted soft-L1 problem."""
     w = 1.0 / np.sqrt(1.0 + (p.r / p.f_scale) ** 2)  # soft-L1 IRLS weights
     JW = p.J * w[:, None]
-    A = p.J.T @ JW
-    g = JW.T @ p.r
+    # einsum, not BLAS matmul: on a shared, oversubscribed machine a threaded BLAS spent ~50x
+    # longer on these tall-thin products (0.56 s vs 0.011 s for 3000 x 20) than a plain loop
+    A = np.einsum("ij,ik->jk", p.J, JW)
+    g = np.einsum("ij,i->j", JW, p.r)
     D = np.diag(np.maximum(np.diag(A), 1e-12 * (np.trace(A) + 1e-30)))
     try:
         delta = -np.linalg.solve(A + p.lam * D, g)

@@ -22,6 +22,7 @@ MIN_HALF_WINDOW = 6  # neighbours each side at low frame rates, so a cubic still
 @dataclass
 class NoiseEstimate:
     sigma: float  # rad, robust per-sample noise (pooled over trials and angles)
+    sigma_by_output: list[float]  # rad, the same per output (pooled over trials)
     masks: list[np.ndarray]  # per trial (M, 2) True = usable sample (finite, not an outlier)
     outlier_fraction: float  # of the finite samples
     gap_fraction: float  # NaN samples over all samples
@@ -104,9 +105,16 @@ def estimate(ts: list[np.ndarray], ys: list[np.ndarray], periods: tuple[float, .
     masks = [np.isfinite(y) for y in ys]
     for (i, k, *_), g in zip(cols, good):
         masks[i][:, k] = g
+    n_out = ys[0].shape[1] if ys else 0
+    by_output = []
+    for k in range(n_out):
+        r = [x[g & np.isfinite(x)] for (_, kk, *_), x, g in zip(cols, res, good) if kk == k]
+        r = np.concatenate(r) if r else np.zeros(0)
+        by_output.append(MAD_TO_SIGMA * float(np.median(np.abs(r - np.median(r)))) if r.size else float("nan"))
     n_good = sum(int(m.sum()) for m in masks)
     return NoiseEstimate(
         sigma=sigma,
+        sigma_by_output=by_output,
         masks=masks,
         outlier_fraction=(n_finite - n_good) / max(n_finite, 1),
         gap_fraction=1.0 - n_finite / max(n_total, 1),

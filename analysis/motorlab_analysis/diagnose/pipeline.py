@@ -1,26 +1,26 @@
-"""`diagnose`: compare the baseline with measured trials, name the cause, fit it, measure the gain.
+"""`diagnose`: compare the baseline with measured trials, name the cause, fit it, check it reaches the noise floor.
 
-Steps (docs/diagnose.md explains the choices):
+Steps (docs/diagnose.md explains the choices and states the margins):
 
-1. Read the dataset; estimate the noise level and flag gross outliers from
-   the data alone (noise.py), so every model is scored on the same samples.
-2. Baseline: simulate every trial from its heard shots with the nominal
-   parameters.
-3. For every installed extension and every cross-validation fold (and the
-   full data), fit the extension's parameters shared by the training trials:
-   a coarse grid (one batched simulation for all), then batched robust
-   Levenberg-Marquardt from each problem's best grid point (fitting.py).
-4. Held-out RMS of each extension = RMS on the trials its fold did not see;
-   the baseline has no parameters, so its RMS on all trials is held-out.
-5. Selection: an extension earns its parameters when it beats the
-   baseline's held-out RMS by more than ``REL_MARGIN`` both pooled over all
-   trials AND on the median trial (per-trial RMS ratio). The second test
-   stops one chaotic trial, whose late divergence a small parameter change
-   happens to reduce, from carrying a whole dataset. Among the extensions
-   that earn it the best pooled held-out RMS wins, an extension with fewer
-   parameters within ``TIE_MARGIN`` of it being preferred; else ``none``.
-6. The chosen extension is refitted on all trials with
-   ``scipy.optimize.least_squares`` (soft-L1 loss) at the accurate step.
+1. Read the dataset; estimate the noise per output and flag gross outliers
+   from the data alone (noise.py), so every model is scored on the same samples.
+2. Baseline: every trial simulated with the nominal parameters; held-out by
+   construction (nothing is fitted but each trial's own heard-time offsets).
+3. Named causes, one at a time: a coarse grid (one batched simulation for
+   all) gives every fit its start, chosen on that fit's training trials;
+   then one batched robust Levenberg-Marquardt fits every cause on all
+   trials and on every cross-validation fold (evaluation.py).
+4. Combinations (selection.py): when no single cause reaches the noise
+   floor, pairs (then triples) of the causes that earned their parameters
+   alone are fitted jointly, starting from the single fits; a combination
+   is named only when every member earns its place on held-out trials.
+5. Discovery (discovery.py): when no named cause or combination reaches the
+   floor, forward stepwise selection of library terms added to the baseline.
+6. The final model is refitted at the accurate step on all trials and on
+   every fold, and scored again on held-out trials, with the heard shot
+   times as recorded and after calibrating the held-out trials' own heard
+   times: the reported parameters, RMS, gain and noise-floor verdict all
+   come from these accurate-step fits.
 """
 
 from __future__ import annotations
@@ -29,34 +29,52 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from motorlab.errors import BadInput
 
 from ..measured_data import MeasuredDataset, read_dataset
-from . import fitting, noise, targets
+from . import adequacy, discovery, fitting, noise, selection, targets
+from .evaluation import Candidate, Context, Joint, baseline as score_baseline, calibrated_predictions, cross_validate, score as score_predictions
+from .selection import REL_MARGIN, TIE_MARGIN  # noqa: F401  (re-exported: the report and docs quote them)
 
-REL_MARGIN = 0.03  # an extension must cut the held-out RMS by 3 % of the baseline's to earn its parameters
-TIE_MARGIN = 0.01  # candidates within 1 % of the best count as tied; fewer parameters wins
 F_SCALE_SIGMAS = 3.0  # soft-L1 is quadratic out to ~3 noise sigmas, linear beyond
 SEARCH_DT = 1.0 / 120.0  # rk4 step while searching (~1e-5 rad from the accurate one, << noise)
 TIMING_PRIOR_S = 0.003  # s, prior width of heard-event time errors ("a few ms" of jitter)
 MAX_LOTO_TRIALS = 10  # more trials than this: 5-fold cross-validation instead of leave-one-out
+FINAL_MAX_EVALS = 6  # LM evaluations of the accurate-step refit (it starts from the converged search fits)
+STAGES = ("noise and outliers", "baseline", "coarse grid", "single causes", "pairs", "triples",
+          "discovery round 1", "discovery round 2", "discovery round 3", "final refit (accurate step)")
 
 
-@dataclass
-class Candidate:
-    name: str
-    n_params: int
-    parameters: dict[str, float]  # fitted on all trials
-    heldout_rms: float  # pooled over angles
-    heldout_rms_by_output: dict[str, float]
-    heldout_predictions: list[np.ndarray]  # per trial (G, K) on the shared grid, from the fold that held it out
-    heldout_rms_by_trial: list[float] = field(default_factory=list)
-    fold_parameters: list[dict[str, float]] = field(default_factory=list)
+def write_extension(diagnosis: "Diagnosis", path: str | Path) -> Path:
+    """The final model as the target's model-extension file (named, compound or discovered; ``none``: the baseline).
+
+    For ``unexplained`` the closest model tried is written, under its own name, so the file
+    always simulates what ``extended_rms_rad`` scored."""
+    rep, model = diagnosis.report, targets.measured_model(diagnosis.target)
+    if rep["cause"] == "unexplained":
+        c = diagnosis.chosen
+        members = getattr(c.model, "members", [])
+        if members and all(hasattr(m, "form") for m in members):
+            cause, params, terms = "discovered", {}, [(m.form, m.coordinate, c.parameters[m.name]) for m in members]
+        else:
+            cause, params, terms = c.name, dict(c.parameters), []
+    else:
+        cause, params = rep["cause"], {k: float(v) for k, v in diagnosis.named_parameters.items()}
+        terms = [(t.form, t.coordinate, float(v)) for t, v in diagnosis.terms]
+    fitted_on = {
+        "dataset": str(diagnosis.dataset.path),
+        "verdict": rep["cause"],
+        "at_noise_floor": rep["at_noise_floor"],
+        "extended_rms_rad": rep["extended_rms_rad"],
+        "noise_rms_rad": rep["noise_rms_rad"],
+        "nominal_parameters": dict(diagnosis.dataset.parameters),
+        "shot_to_departure_s": diagnosis.dataset.shot_to_departure_s,
+    }
+    return model.write_extension(path, cause, params, terms, fitted_on)
 
 
 @dataclass
@@ -64,24 +82,27 @@ class Diagnosis:
     report: dict
     dataset: MeasuredDataset
     noise: noise.NoiseEstimate
+    noise_by_output: dict[str, float]
     data: fitting.TrialData
     outputs: tuple[str, ...]
-    candidates: list[Candidate]  # best held-out first
-    chosen: Candidate
-    baseline: Candidate
+    candidates: list[Candidate]  # every model evaluated at the search step, best held-out first
+    chosen: Candidate  # the final model, refitted and scored at the accurate step
+    baseline: Candidate  # scored at the accurate step
     runner_up: Candidate | None
     folds: list[np.ndarray]
     seconds: float
     n_simulated_rows: int
     final_fit_message: str
-    baseline_as_heard: tuple[float, dict[str, float]]  # baseline RMS with the heard event times uncalibrated
+    at_noise_floor: bool
+    terms: list[tuple[Any, float]] = field(default_factory=list)  # (library term, coefficient) when discovered
+    discovery: discovery.Discovery | None = None
+    target: str = ""
+    named_parameters: dict[str, float] = field(default_factory=dict)  # the reported parameters, unrounded
+    stage_seconds: dict[str, float] = field(default_factory=dict)
 
-
-def _rms(residuals: Sequence[np.ndarray]) -> tuple[float, list[float]]:
-    """Pooled and per-output RMS of (M, K) residual arrays, ignoring NaN (unusable samples)."""
-    r = np.concatenate([x for x in residuals], axis=0)
-    per = [float(np.sqrt(np.nanmean(r[:, k] ** 2))) for k in range(r.shape[1])]
-    return float(np.sqrt(np.nanmean(r**2))), per
+    @property
+    def baseline_as_heard(self) -> tuple[float, dict[str, float]]:
+        return self.baseline.as_heard.pooled, self.baseline.as_heard.by_output
 
 
 def make_folds(n_trials: int) -> tuple[list[np.ndarray], str]:
@@ -92,62 +113,71 @@ def make_folds(n_trials: int) -> tuple[list[np.ndarray], str]:
     return [np.asarray(f) for f in np.array_split(np.arange(n_trials), 5)], "5-fold"
 
 
-class _Fixed:
-    """An extension with its parameter values fixed: only event times remain free."""
-
-    parameters = ()
-
-    def __init__(self, extension: Any, values: dict[str, float]):
-        self.extension, self.values, self.name = extension, dict(values), getattr(extension, "name", "?")
-
-    def apply(self, base, _values):
-        return self.extension.apply(base, self.values)
+def _round(x: float, sig: int = 4) -> float:
+    return float(f"{x:.{sig}g}") if math.isfinite(x) else x
 
 
-class _Identity:
-    name = "none"
-    parameters = ()
-
-    @staticmethod
-    def apply(base, _values):
-        return base
+def _rounded(d: dict[str, float]) -> dict[str, float]:
+    return {k: _round(v) for k, v in d.items()}
 
 
-_IDENTITY = _Identity()
+class _Progress:
+    """Stage-by-stage progress for the terminal: (label, done, total) with total = len(STAGES)."""
+
+    def __init__(self, on_progress):
+        self.on_progress, self.stage = on_progress, 0
+        self.seconds: dict[str, float] = {}  # wall time per stage, for the benchmark
+        self._t, self._name = time.perf_counter(), None
+
+    def enter(self, stage: str | None) -> None:
+        now = time.perf_counter()
+        if self._name is not None:
+            self.seconds[self._name] = self.seconds.get(self._name, 0.0) + now - self._t
+        self._t, self._name = now, stage
+        if stage is None:
+            return
+        self.stage = STAGES.index(stage)
+        self.show(stage, 0)
+
+    def show(self, label: str, it: int) -> None:
+        if self.on_progress:
+            self.on_progress(label, self.stage + min(it, 14) / 15.0, float(len(STAGES)))
+
+    def iteration(self, label: str, it: int, n_running: int) -> None:
+        self.show(f"{label} ({n_running} fits running)", it)
 
 
-def calibrated_predictions(sim, data, base, items, f_scale, sigma, timing_prior_s, on_iteration=None) -> list[np.ndarray]:
-    """Predictions for (trial, extension, values) items, each with that trial's heard event
-    times calibrated within the timing prior (shared parameters fixed); as heard when the prior is 0."""
-    if timing_prior_s <= 0:
-        return list(sim.run([(i, ext.apply(base, v)) for i, ext, v in items]))
-    probs = [fitting.Problem(_Fixed(ext, v), np.array([i]), base, f_scale, data, timing_prior_s, sigma) for i, ext, v in items]
-    fitting.fit_batched(sim, data, probs, [np.zeros(0)] * len(probs), max_evals=8, on_iteration=on_iteration)
-    return list(sim.run([(int(p.train[0]), p.params_for(p.x), p.x) for p in probs]))
+def _single_starts(grid, ext, folds, n_trials) -> list[np.ndarray]:
+    """Start of each fit (all trials, then each fold): the grid point best on that fit's own training trials."""
+    pts, costs = grid[ext.name]
+    all_trials = np.arange(n_trials)
+    trains = [all_trials] + [np.setdiff1d(all_trials, f) for f in folds]
+    return [pts[int(np.argmin(costs[:, tr].sum(axis=1)))] for tr in trains]
 
 
-def jackknife_se(c: Candidate) -> dict[str, float]:
-    """Spread of the parameters over the cross-validation folds, as a jackknife standard error
-    (exact for leave-one-out; an approximation for k-fold): how well the data pin each one."""
-    if len(c.fold_parameters) < 2:
-        return {}
-    n = len(c.fold_parameters)
-    out = {}
-    for k in c.fold_parameters[0]:
-        v = np.array([f[k] for f in c.fold_parameters])
-        out[k] = float(np.sqrt((n - 1) / n * np.sum((v - v.mean()) ** 2)))
+def _joint_starts(model: Joint, parts: list[Candidate]) -> list[np.ndarray]:
+    """Each fit of a joint model starts from its members' fits on the same trials."""
+    n_fits = 1 + len(parts[0].fold_parameters)
+    out = []
+    for f in range(n_fits):
+        values = {}
+        for c in parts:
+            values.update(c.parameters if f == 0 else c.fold_parameters[f - 1])
+        out.append(np.array([values[p.name] for p in model.parameters], float))
     return out
 
 
-def earns_parameters(c: Candidate, baseline: Candidate) -> bool:
-    """Held-out improvement beyond the margin, pooled and on the median trial."""
-    pooled = c.heldout_rms < (1 - REL_MARGIN) * baseline.heldout_rms
-    ratios = np.array(c.heldout_rms_by_trial) / np.maximum(np.array(baseline.heldout_rms_by_trial), 1e-300)
-    return bool(pooled and np.median(ratios) < 1 - REL_MARGIN)
-
-
-def _round(x: float, sig: int = 4) -> float:
-    return float(f"{x:.{sig}g}") if math.isfinite(x) else x
+def _combinations(ctx, plan, by_members, by_name, stage) -> list[Candidate]:
+    models, starts = [], []
+    for names in plan:
+        model = Joint([by_name[n].model for n in names])
+        parts = [by_members[tuple(names[:-1])], by_name[names[-1]]]  # the fits of all but the last member, and of the last
+        models.append(model)
+        starts.append(_joint_starts(model, parts))
+    cands = cross_validate(ctx, models, starts, stage=stage) if models else []
+    for c in cands:
+        by_members[selection.members(c)] = c
+    return cands
 
 
 def diagnose(
@@ -157,10 +187,12 @@ def diagnose(
     search_dt: float = SEARCH_DT,
     final_dt: float | None = None,
     timing_prior_s: float = TIMING_PRIOR_S,
+    discover_terms: bool = True,
     on_progress: Callable[[str, float, float], None] | None = None,
 ) -> Diagnosis:
     """Diagnose a measured dataset (folder or already read). ``final_dt=None``: the integrator's default step."""
     t_start = time.perf_counter()
+    progress = _Progress(on_progress)
     extensions = targets.load_extensions(extension_names)
     target_names = sorted({e.target for e in extensions})
     if len(target_names) != 1:
@@ -171,181 +203,134 @@ def diagnose(
     base = model.base_params(dataset.parameters, dataset.shot_to_departure_s, where=str(Path(dataset.path) / "dataset.yaml"))
     outputs = tuple(model.outputs)
 
-    progress_total = 4 + 14 + 8
-
-    def tick(label: str, done: float) -> None:
-        if on_progress:
-            on_progress(label, done, progress_total)
-
+    progress.enter("noise and outliers")
     trials = dataset.trials
     est = noise.estimate([tr.t for tr in trials], [tr.angles for tr in trials], model.periods)
     sigma = est.sigma if math.isfinite(est.sigma) and est.sigma > 0 else 1e-4
-    f_scale = F_SCALE_SIGMAS * max(sigma, 1e-4)
+    floor = {k: (s if math.isfinite(s) and s > 0 else 1e-4) for k, s in zip(outputs, est.sigma_by_output)}
     data = fitting.TrialData.build([tr.shots for tr in trials], [tr.t for tr in trials], [tr.angles for tr in trials], est.masks, model.periods)
     folds, validation = make_folds(data.n_trials)
-    sim = fitting.Simulator(model, data, method, search_dt)
-    tick("noise and outliers", 1)
+    ctx = Context(fitting.Simulator(model, data, method, search_dt), data, base, folds, F_SCALE_SIGMAS * max(sigma, 1e-4), sigma,
+                  timing_prior_s, outputs, on_iteration=progress.iteration)
 
-    # Baseline (no parameters: its RMS on every trial is already held-out).
-    base_pred = sim.run([(i, base) for i in range(data.n_trials)])
-    base_res = [data.residuals(i, base_pred[i]) for i in range(data.n_trials)]
-    b_raw_all, b_raw_per = _rms(base_res)  # as heard; the held-out score below calibrates event times
-    none_ext = next((e for e in extensions if not e.parameters), None)
+    progress.enter("baseline")
+    base_c = score_baseline(ctx)
     fitted = [e for e in extensions if e.parameters]
-    baseline = Candidate(none_ext.name if none_ext else "none", 0, {}, b_raw_all, dict(zip(outputs, b_raw_per)), list(base_pred))
+    progress.enter("coarse grid")
+    grid = fitting.coarse_costs(ctx.sim, data, fitted, base, ctx.f_scale)
+    progress.enter("single causes")
+    singles = cross_validate(ctx, fitted, [_single_starts(grid, e, folds, data.n_trials) for e in fitted], stage="single causes")
+    by_name = {c.name: c for c in singles}
+    by_members: dict[tuple[str, ...], Candidate] = {(): base_c, **{(c.name,): c for c in singles}}
+    evaluated = [base_c, *singles]
+    valid = [base_c] + [c for c in singles if selection.beats(c, base_c)]
+    best = selection.pick(valid)
 
-    # Coarse grid: per trial costs, so every fold picks its own start from its training trials only.
-    grid = fitting.coarse_costs(sim, data, fitted, base, f_scale)
-    tick("coarse grid", 2)
+    progress.enter("pairs")
+    if not adequacy.at_floor(best, floor):
+        pairs = _combinations(ctx, selection.pair_plan(singles, base_c), by_members, by_name, "pairs")
+        evaluated += pairs
+        valid += [c for c in pairs if selection.every_member_earns(c, by_members)]
+        best = selection.pick(valid)
+        progress.enter("triples")
+        if not adequacy.at_floor(best, floor):
+            triples = _combinations(ctx, selection.triple_plan(pairs, by_members), by_members, by_name, "triples")
+            evaluated += triples
+            valid += [c for c in triples if selection.every_member_earns(c, by_members)]
+            best = selection.pick(valid)
 
-    problems, starts = [], []
-    all_trials = np.arange(data.n_trials)
-    for ext in fitted:
-        pts, costs = grid[ext.name]
-        for f_idx, held in enumerate([None] + folds):
-            train = all_trials if held is None else np.setdiff1d(all_trials, held)
-            problems.append(fitting.Problem(ext, train, base, f_scale, data, timing_prior_s, sigma, tag=(ext.name, f_idx)))
-            starts.append(pts[int(np.argmin(costs[:, train].sum(axis=1)))])
+    found = None
+    library = tuple(getattr(model, "terms", ()))
+    if discover_terms and library and not adequacy.at_floor(best, floor):
+        found = discovery.discover(ctx, library, base_c, floor, on_round=lambda k: progress.enter(f"discovery round {k + 1}"))
+        evaluated += [c for c in [found.best] if c is not base_c]
 
-    def lm_tick(it: int, n_pending: int) -> None:
-        tick(f"fitting ({n_pending} of {len(problems)} fits running)", 2 + min(it, 14))
+    # The verdict (search step), then the final model's accurate-step refit and scores.
+    if adequacy.at_floor(best, floor):
+        final, kind = best, "named"
+    elif found is not None and found.terms and adequacy.at_floor(found.best, floor):
+        final, kind = found.best, "discovered"
+    else:
+        closest = [best] + ([found.best] if found is not None and found.terms else [])
+        final, kind = min(closest, key=lambda c: c.heldout.pooled), "unexplained"
 
-    fitting.fit_batched(sim, data, problems, starts, on_iteration=lm_tick)
-    tick("held-out predictions", 16)
-
-    # Held-out predictions: each fold's fit predicts the trials it did not see,
-    # after calibrating only those trials' heard event times (shared parameters fixed).
-    items = [(i, none_ext or _IDENTITY, {}) for i in range(data.n_trials)]
-    for p in problems:
-        ext_name, f_idx = p.tag
-        if f_idx:
-            items += [(int(i), p.extension, p.shared(p.x)) for i in folds[f_idx - 1]]
-    preds = calibrated_predictions(
-        sim, data, base, items, f_scale, sigma, timing_prior_s, on_iteration=lambda it, n: tick(f"held-out trials: calibrating heard times ({n} left)", 16 + min(it, 8) / 8)
-    )
-    held_pred: dict[str, list] = {e.name: [None] * data.n_trials for e in fitted}
-    base_pred = preds[: data.n_trials]
-    for (i, ext, _), pr in zip(items[data.n_trials :], preds[data.n_trials :]):
-        held_pred[ext.name][i] = pr
-    b_all, b_per = _rms([data.residuals(i, base_pred[i]) for i in range(data.n_trials)])
-    baseline = Candidate(baseline.name, 0, {}, b_all, dict(zip(outputs, b_per)), list(base_pred))
-    baseline_as_heard = (b_raw_all, dict(zip(outputs, b_raw_per)))
-
-    candidates = [baseline]
-    for ext in fitted:
-        res = [data.residuals(i, held_pred[ext.name][i]) for i in range(data.n_trials)]
-        h_all, h_per = _rms(res)
-        mine = [p for p in problems if p.tag[0] == ext.name]
-        full = mine[0]
-        candidates.append(
-            Candidate(
-                ext.name,
-                len(ext.parameters),
-                full.shared(full.x),
-                h_all,
-                dict(zip(outputs, h_per)),
-                held_pred[ext.name],
-                fold_parameters=[p.shared(p.x) for p in mine[1:]],
-            )
-        )
-    for c in candidates:
-        c.heldout_rms_by_trial = [_rms([data.residuals(i, c.heldout_predictions[i])])[0] for i in range(data.n_trials)]
-    ranked = sorted(candidates, key=lambda c: c.heldout_rms)
-    earning = [c for c in ranked if c is not baseline and earns_parameters(c, baseline)]
-    chosen = baseline
-    if earning:
-        tied = [c for c in earning if c.heldout_rms <= earning[0].heldout_rms * (1 + TIE_MARGIN)]
-        chosen = min(tied, key=lambda c: (c.n_params, c.heldout_rms))
-    others = [c for c in ranked if c is not chosen]
-    runner_up = others[0] if others else None
-
+    progress.enter("final refit (accurate step)")
+    fctx = Context(fitting.Simulator(model, data, method, final_dt), data, base, folds, ctx.f_scale, sigma, timing_prior_s, outputs,
+                   on_iteration=progress.iteration)
+    base_f = score_baseline(fctx)
     message = "no refit (baseline)"
-    if chosen is not baseline:
-        ext = next(e for e in fitted if e.name == chosen.name)
-        full = next(p for p in problems if p.tag == (ext.name, 0))
-        chosen.parameters, message = _final_fit(model, data, full, method, final_dt, lambda k: tick("final fit (accurate step)", 17 + min(k, 8)))
-    tick("done", progress_total)
+    chosen = base_f
+    if final.n_params:
+        starts = [np.array([final.parameters[p.name] for p in final.model.parameters])] + [
+            np.array([fp[p.name] for p in final.model.parameters]) for fp in final.fold_parameters]
+        chosen = cross_validate(fctx, [final.model], [starts], stage="final refit (accurate step)", max_evals=FINAL_MAX_EVALS)[0]
+        message = f"final fit at the accurate step ({method}, dt = {final_dt or 'default'}) on all trials and every fold, from the search fits"
+    at_floor = adequacy.at_floor(chosen, floor)
 
-    ranked = sorted(candidates, key=lambda c: c.heldout_rms)
-    ext_per = chosen.heldout_rms_by_output
+    cause, parameters, term_values = _verdict(kind, chosen, model, base)
+    ranked = sorted(evaluated, key=lambda c: c.heldout.pooled)
+    others = [c for c in ranked if c.name != chosen.name]
     report = {
-        "cause": chosen.name,
-        "parameters": {k: _round(v) for k, v in chosen.parameters.items()},
-        "baseline_rms_rad": {k: _round(v) for k, v in baseline.heldout_rms_by_output.items()},
-        "extended_rms_rad": {k: _round(v) for k, v in ext_per.items()},
-        "gain": _round(baseline.heldout_rms / chosen.heldout_rms if chosen.heldout_rms > 0 else float("inf")),
+        "cause": cause,
+        "parameters": _rounded(parameters),
+        "terms": [t.as_dict(_round(c)) for t, c in term_values],
+        "baseline_rms_rad": _rounded(base_f.heldout.by_output),
+        "baseline_rms_as_heard_rad": _rounded(base_f.as_heard.by_output),
+        "extended_rms_rad": _rounded(chosen.heldout.by_output),
+        "extended_rms_as_heard_rad": _rounded(chosen.as_heard.by_output),
+        "noise_rms_rad": _rounded(floor),
+        "at_noise_floor": bool(at_floor),
+        "gain": _round(base_f.heldout.pooled / chosen.heldout.pooled if chosen.heldout.pooled > 0 else float("inf")),
         "validation": validation,
+        "selection": {"rel_margin": REL_MARGIN, "tie_margin": TIE_MARGIN, "floor_factor": adequacy.FLOOR_FACTOR,
+                      "timing_prior_s": timing_prior_s, "search_dt_s": search_dt},
         "candidates": [
-            {"cause": c.name, "heldout_rms_rad": _round(c.heldout_rms), "parameters": {k: _round(v) for k, v in c.parameters.items()}}
+            {"cause": c.name, "heldout_rms_rad": _round(c.heldout.pooled), "heldout_rms_as_heard_rad": _round(c.as_heard.pooled),
+             "parameters": _rounded(c.parameters)}
             for c in ranked
         ],
     }
+    if kind == "unexplained":
+        report["gap"] = adequacy.gap(fctx, chosen, floor, [[t for t, _ in s] for s in data.shots])
+        report["closest"] = {"model": chosen.name, "parameters": _rounded(chosen.parameters)}
+    if found is not None:
+        report["discovery"] = [{**r, "heldout_rms_rad": _round(r["heldout_rms_rad"])} for r in found.rounds]
+    progress.show("done", 15)
+    progress.enter(None)
     return Diagnosis(
-        report=report,
-        dataset=dataset,
-        noise=est,
-        data=data,
-        outputs=outputs,
-        candidates=ranked,
-        chosen=chosen,
-        baseline=baseline,
-        runner_up=runner_up,
-        folds=folds,
-        seconds=time.perf_counter() - t_start,
-        n_simulated_rows=sim.n_rows,
-        final_fit_message=message,
-        baseline_as_heard=baseline_as_heard,
+        report=report, dataset=dataset, noise=est, noise_by_output=floor, data=data, outputs=outputs, candidates=ranked,
+        chosen=chosen, baseline=base_f, runner_up=others[0] if others else None, folds=folds,
+        seconds=time.perf_counter() - t_start, n_simulated_rows=ctx.sim.n_rows + fctx.sim.n_rows, final_fit_message=message,
+        at_noise_floor=at_floor, terms=term_values, discovery=found, target=target_names[0], named_parameters=parameters,
+        stage_seconds=progress.seconds,
     )
 
 
-def _final_fit(model, data, searched: fitting.Problem, method, dt, on_eval) -> tuple[dict[str, float], str]:
-    """Refit on all trials with scipy least_squares (soft-L1) at the accurate step, from the search result."""
-    prob = fitting.Problem(searched.extension, searched.train, searched.base, searched.f_scale, data, searched.timing_prior_s, searched.sigma)
-    sim = fitting.Simulator(model, data, method, dt)
-    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-    n = [0]
-
-    def evaluate(z):
-        key = np.asarray(z, float).tobytes()
-        if key not in cache:
-            rows = prob.rows_for(z)
-            r, J = prob.residuals_and_jacobian(data, sim.run(rows), z)
-            cache.clear()
-            cache[key] = (r, J)
-            n[0] += 1
-            on_eval(n[0])
-        return cache[key]
-
-    z0 = np.clip(np.asarray(searched.x, float), prob.lo, prob.hi)
-    sol = least_squares(
-        lambda z: evaluate(z)[0],
-        z0,
-        jac=lambda z: evaluate(z)[1],
-        bounds=(prob.lo, prob.hi),
-        loss="soft_l1",
-        f_scale=prob.f_scale,
-        x_scale=prob.hi - prob.lo,
-        max_nfev=8,
-        xtol=1e-5,
-        ftol=1e-6,
-    )
-    return prob.shared(sol.x), f"scipy least_squares: {sol.message} ({sol.nfev} evaluations)"
+def _verdict(kind: str, chosen: Candidate, model: Any, base: Any) -> tuple[str, dict[str, float], list]:
+    """(cause, named parameters, [(term, coefficient)]) of the final model, in the spec's terms."""
+    if kind == "unexplained":
+        return "unexplained", {}, []
+    if kind == "named":
+        return chosen.name, dict(chosen.parameters), []
+    named = model.named_equivalent(chosen.parameters, base) if hasattr(model, "named_equivalent") else None
+    if named is not None:  # a term set that re-expresses a named cause is reported as that cause
+        return named[0], named[1], []
+    return "discovered", {}, [(t, chosen.parameters[t.name]) for t in chosen.model.members]
 
 
-def score(diagnosis: Diagnosis, extension_name: str, values: dict[str, float], dt: float | None = SEARCH_DT, method: str = "rk4", timing_prior_s: float = TIMING_PRIOR_S) -> tuple[float, dict[str, float]]:
-    """RMS of a given extension with given parameter values on every trial, scored exactly like the
-    candidates' held-out RMS (same usable samples, same event-time calibration).
-
-    No shared parameter is fitted, so every trial is held-out: this is how an
-    oracle (the true model with the true parameters) is scored.
-    """
-    ext = next(e for e in targets.load_extensions([extension_name]))
+def score(diagnosis: Diagnosis, extension: Any, values: dict[str, float], dt: float | None = SEARCH_DT, method: str = "rk4",
+          timing_prior_s: float = TIMING_PRIOR_S) -> tuple[float, dict[str, float]]:
+    """RMS of a given model (an extension name or object: anything with ``apply``) with given values on
+    every trial, scored exactly like the candidates' held-out RMS (same usable samples, same
+    event-time calibration). Nothing shared is fitted, so every trial is held-out: this is how an
+    oracle (the true model with the true parameters) is scored."""
+    ext = next(iter(targets.load_extensions([extension]))) if isinstance(extension, str) else extension
     model = targets.measured_model(ext.target)
     ds = diagnosis.dataset
     base = model.base_params(ds.parameters, ds.shot_to_departure_s)
-    sim = fitting.Simulator(model, diagnosis.data, method, dt)
     sigma = diagnosis.noise.sigma if diagnosis.noise.sigma > 0 else 1e-4
-    items = [(i, ext, values) for i in range(diagnosis.data.n_trials)]
-    pred = calibrated_predictions(sim, diagnosis.data, base, items, F_SCALE_SIGMAS * max(sigma, 1e-4), sigma, timing_prior_s)
-    allr, per = _rms([diagnosis.data.residuals(i, pred[i]) for i in range(diagnosis.data.n_trials)])
-    return allr, dict(zip(diagnosis.outputs, per))
+    ctx = Context(fitting.Simulator(model, diagnosis.data, method, dt), diagnosis.data, base, diagnosis.folds, F_SCALE_SIGMAS * max(sigma, 1e-4),
+                  sigma, timing_prior_s, diagnosis.outputs)
+    pred = calibrated_predictions(ctx, [(i, ext, values) for i in range(diagnosis.data.n_trials)])
+    s = score_predictions(ctx, pred)
+    return s.pooled, s.by_output

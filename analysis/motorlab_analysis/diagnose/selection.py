@@ -1,0 +1,78 @@
+"""Which candidate earns its parameters, and the search over combinations of named causes.
+
+"Earns its parameters" is one held-out test throughout: a model beats a
+reference (the baseline, or the same model without one of its members) when
+it cuts the calibrated held-out RMS by more than ``REL_MARGIN`` of the
+reference's, both pooled over all trials AND on the median trial (per-trial
+RMS ratio). The second part stops one chaotic trial, whose late divergence a
+small parameter change happens to reduce, from carrying a whole dataset.
+
+A combination is named only when every member earns its place: the joint
+model beats, by that test, each model it contains with one member left out.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+from typing import Sequence
+
+import numpy as np
+
+from .evaluation import Candidate
+
+REL_MARGIN = 0.03  # a model must cut the held-out RMS by 3 % of the reference's to earn its parameters
+TIE_MARGIN = 0.01  # candidates within 1 % of the best count as tied; fewer parameters wins
+MAX_PAIR_MEMBERS = 3  # besides the best single's pairs, pairs among at most this many earners
+
+
+def beats(c: Candidate, ref: Candidate, margin: float = REL_MARGIN) -> bool:
+    """Held-out improvement beyond the margin, pooled and on the median trial."""
+    pooled = c.heldout.pooled < (1 - margin) * ref.heldout.pooled
+    ratios = np.array(c.heldout.by_trial) / np.maximum(np.array(ref.heldout.by_trial), 1e-300)
+    return bool(pooled and np.median(ratios) < 1 - margin)
+
+
+def members(c: Candidate) -> tuple[str, ...]:
+    return tuple(sorted(c.name.split("+"))) if c.name != "none" else ()
+
+
+def every_member_earns(c: Candidate, by_members: dict[tuple[str, ...], Candidate]) -> bool:
+    """c beats each evaluated model that lacks one of its members (a missing one counts as not beaten)."""
+    mine = members(c)
+    for leave in mine:
+        rest = tuple(m for m in mine if m != leave)
+        sub = by_members.get(rest)
+        if sub is None or not beats(c, sub):
+            return False
+    return True
+
+
+def pick(valid: Sequence[Candidate]) -> Candidate:
+    """Best pooled held-out RMS; among those within TIE_MARGIN of it, the fewest parameters."""
+    best = min(valid, key=lambda c: c.heldout.pooled)
+    tied = [c for c in valid if c.heldout.pooled <= best.heldout.pooled * (1 + TIE_MARGIN)]
+    return min(tied, key=lambda c: (c.n_params, c.heldout.pooled))
+
+
+def pair_plan(singles: Sequence[Candidate], baseline: Candidate) -> list[tuple[str, str]]:
+    """Pairs worth a joint fit, pruned by the single fits.
+
+    The best single cause that earns alone is paired with every other cause
+    (a second cause can be masked by the first: alone it may not earn,
+    e.g. a plate-departure ramp under strong Coulomb friction); the best
+    ``MAX_PAIR_MEMBERS`` earners are also paired with each other (the best
+    single can be a proxy for two others)."""
+    earners = sorted((c for c in singles if beats(c, baseline)), key=lambda c: c.heldout.pooled)[:MAX_PAIR_MEMBERS]
+    if not earners:
+        return []
+    anchor = earners[0].name
+    plan = [tuple(sorted((anchor, c.name))) for c in singles if c.name != anchor]
+    plan += [tuple(sorted((a.name, b.name))) for a, b in combinations(earners, 2)]
+    return sorted(set(plan))
+
+
+def triple_plan(pairs: Sequence[Candidate], by_members: dict[tuple[str, ...], Candidate]) -> list[tuple[str, str, str]]:
+    """Triples all of whose pairs were fitted and earned their members."""
+    good = {members(c) for c in pairs if every_member_earns(c, by_members)}
+    names = sorted({n for m in good for n in m})
+    return [t for t in combinations(names, 3) if all(tuple(sorted(p)) in good for p in combinations(t, 2))]
