@@ -78,16 +78,18 @@ def find(form: str, coordinate: str | None) -> Term | None:
 
 
 # Named causes a set of terms is an exact re-expression of: {form: cause}.
-NAMED_EQUIVALENT = {"viscous": "viscous_damping", "coulomb": "coulomb_friction"}
+NAMED_EQUIVALENT = {"coulomb": "coulomb_friction", "viscous": "viscous_damping"}
 
 
 def as_named(coefficients: Mapping[str, float], nominal_b1: float, nominal_b2: float) -> tuple[str, dict[str, float]] | None:
-    """If every selected term is viscous or every one is Coulomb, the named cause with its parameters."""
+    """If every selected term is a viscous or Coulomb one, the named cause (or the pair of both) with its parameters."""
     forms = {name.split("(")[0] for name in coefficients}
-    if len(forms) != 1 or next(iter(forms)) not in NAMED_EQUIVALENT:
+    if not forms or not forms <= set(NAMED_EQUIVALENT):
         return None
-    form = next(iter(forms))
-    c1, c2 = coefficients.get(f"{form}(theta1)", 0.0), coefficients.get(f"{form}(theta2)", 0.0)
-    if form == "viscous":
-        return "viscous_damping", {"b1": nominal_b1 + c1, "b2": nominal_b2 - c1 + c2}
-    return "coulomb_friction", {"tau_c1": c1, "tau_c2": c2}
+    values: dict[str, float] = {}
+    if "coulomb" in forms:
+        values.update(tau_c1=coefficients.get("coulomb(theta1)", 0.0), tau_c2=coefficients.get("coulomb(theta2)", 0.0))
+    if "viscous" in forms:
+        c1, c2 = coefficients.get("viscous(theta1)", 0.0), coefficients.get("viscous(theta2)", 0.0)
+        values.update(b1=nominal_b1 + c1, b2=nominal_b2 - c1 + c2)  # Q1 = -(b1 + c1) w1, Q2 = -(b1 + b2 + c2) w2
+    return "+".join(sorted(NAMED_EQUIVALENT[f] for f in forms)), values

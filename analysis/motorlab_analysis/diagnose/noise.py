@@ -22,7 +22,7 @@ MIN_HALF_WINDOW = 6  # neighbours each side at low frame rates, so a cubic still
 @dataclass
 class NoiseEstimate:
     sigma: float  # rad, robust per-sample noise (pooled over trials and angles)
-    sigma_by_output: list[float]  # rad, the same per output (pooled over trials)
+    sigma_by_output: list[float]  # rad, RMS noise per output (pooled over trials, usable samples)
     masks: list[np.ndarray]  # per trial (M, 2) True = usable sample (finite, not an outlier)
     outlier_fraction: float  # of the finite samples
     gap_fraction: float  # NaN samples over all samples
@@ -105,12 +105,17 @@ def estimate(ts: list[np.ndarray], ys: list[np.ndarray], periods: tuple[float, .
     masks = [np.isfinite(y) for y in ys]
     for (i, k, *_), g in zip(cols, good):
         masks[i][:, k] = g
+    # Per output, the RMS of the usable samples' standardised local residuals: the noise's own RMS,
+    # comparable with a model's RMS on the same samples. Outliers are already set aside (beyond 5
+    # sigma, which costs a Gaussian nothing), so the plain RMS is safe here, and it is about twice as
+    # precise as the MAD (standard error ~1/sqrt(2N) instead of ~1.2/sqrt(N)): the noise-floor
+    # verdict compares a model's RMS with this to within 10 %.
     n_out = ys[0].shape[1] if ys else 0
     by_output = []
     for k in range(n_out):
         r = [x[g & np.isfinite(x)] for (_, kk, *_), x, g in zip(cols, res, good) if kk == k]
         r = np.concatenate(r) if r else np.zeros(0)
-        by_output.append(MAD_TO_SIGMA * float(np.median(np.abs(r - np.median(r)))) if r.size else float("nan"))
+        by_output.append(float(np.sqrt(np.mean(r**2))) if r.size else float("nan"))
     n_good = sum(int(m.sum()) for m in masks)
     return NoiseEstimate(
         sigma=sigma,
