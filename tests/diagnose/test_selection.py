@@ -40,9 +40,8 @@ def test_a_combination_is_named_only_when_every_member_earns():
     base = _cand("none", [0.04, 0.04, 0.04], 0)
     a, b, c = _cand("a", [0.02] * 3), _cand("b", [0.03] * 3), _cand("c", [0.039] * 3)
     d = _cand("d", [0.041] * 3)
-    # the best earner (a) is paired with every other cause, even one that does not earn alone (it may be masked);
-    # the earners (a, b) with each other; d and c, neither of them the best, are not paired
-    assert pair_plan([a, b, c, d], base) == [("a", "b"), ("a", "c"), ("a", "d")]
+    # a pair is tried when at least one member earns alone (a, b): the other may be masked; c with d is not tried
+    assert pair_plan([a, b, c, d], base) == [("a", "b"), ("a", "c"), ("a", "d"), ("b", "c"), ("b", "d")]
     by = {(): base, ("a",): a, ("b",): b, ("c",): c}
     ab = _cand("a+b", [0.010] * 3, 2)
     passenger = _cand("a+b", [0.0199] * 3, 2)  # no better than a alone: b rides along

@@ -22,7 +22,6 @@ from .evaluation import Candidate
 
 REL_MARGIN = 0.03  # a model must cut the held-out RMS by 3 % of the reference's to earn its parameters
 TIE_MARGIN = 0.01  # candidates within 1 % of the best count as tied; fewer parameters wins
-MAX_PAIR_MEMBERS = 3  # besides the best single's pairs, pairs among at most this many earners
 
 
 def beats(c: Candidate, ref: Candidate, margin: float = REL_MARGIN) -> bool:
@@ -55,20 +54,12 @@ def pick(valid: Sequence[Candidate]) -> Candidate:
 
 
 def pair_plan(singles: Sequence[Candidate], baseline: Candidate) -> list[tuple[str, str]]:
-    """Pairs worth a joint fit, pruned by the single fits.
-
-    The best single cause that earns alone is paired with every other cause
-    (a second cause can be masked by the first: alone it may not earn,
-    e.g. a plate-departure ramp under strong Coulomb friction); the best
-    ``MAX_PAIR_MEMBERS`` earners are also paired with each other (the best
-    single can be a proxy for two others)."""
-    earners = sorted((c for c in singles if beats(c, baseline)), key=lambda c: c.heldout.pooled)[:MAX_PAIR_MEMBERS]
-    if not earners:
-        return []
-    anchor = earners[0].name
-    plan = [tuple(sorted((anchor, c.name))) for c in singles if c.name != anchor]
-    plan += [tuple(sorted((a.name, b.name))) for a, b in combinations(earners, 2)]
-    return sorted(set(plan))
+    """Pairs worth a joint fit, pruned by the single fits: those with at least one member that
+    earns its parameters alone. The other member need not: a second cause can be masked by the
+    first (a 0.1 s departure ramp, or a changed shot delay, under strong Coulomb friction does
+    not earn alone), and the best single can be a proxy for two others."""
+    earners = {c.name for c in singles if beats(c, baseline)}
+    return sorted({tuple(sorted((a.name, b.name))) for a, b in combinations(singles, 2) if {a.name, b.name} & earners})
 
 
 def triple_plan(pairs: Sequence[Candidate], by_members: dict[tuple[str, ...], Candidate]) -> list[tuple[str, str, str]]:
