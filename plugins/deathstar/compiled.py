@@ -27,7 +27,7 @@ import numpy as np
 
 from . import eom, schedule, sincos, stepping
 from .eom import ARM_COS, ARM_SIN, N_PLATES
-from .params import StarConsts, param_vector, star_consts
+from .params import EXTRA_TORQUE_FIELDS, PARAM_VECTOR, ROW, StarConsts, param_vector, star_consts
 from .sincos import SINCOS_POLY_MAX
 from .stepping import EPS_T, METHOD_CODES
 
@@ -54,7 +54,8 @@ except ImportError:  # pragma: no cover
 BLOCK = 64  # trials advanced in lockstep by one thread
 _kernel = _njit(eom.accel_kernel)
 _viscous = _njit(eom.viscous_torques)
-_coulomb = _njit(eom.coulomb_torques)
+_extra = _njit(eom.extra_torques)
+_EXTRA_ROWS = np.array([getattr(ROW, f) for f in EXTRA_TORQUE_FIELDS], dtype=np.int64)
 sincos_c = _njit(sincos.sincos_poly)
 _mass_fraction = _njit(schedule.mass_fraction)
 _hermite_weights = _njit(stepping.hermite_weights)
@@ -67,11 +68,12 @@ _hermite_weights = _njit(stepping.hermite_weights)
 
 
 @_njit_inline
-def _deriv(x, sums, k, poly, coulomb):
+def _deriv(x, sums, k, poly, extra):
     """dx/dt of state x = (th1, th1', th2, th2') with plate sums (P0, A, B), parameters k (StarConsts).
 
     ``poly``: the polynomial sin/cos instead of libm's (same to 2 ulp);
-    ``coulomb``: add the Coulomb term (tanh is a third of the cost: skipped when unused).
+    ``extra``: add the torques beyond the viscous ones (Coulomb, drag, star bearing: eom.extra_torques;
+    tanh is a third of the cost, so they are skipped when all are zero).
     """
     th1, w1, th2, w2 = x
     d = th1 - th2
@@ -82,8 +84,8 @@ def _deriv(x, sums, k, poly, coulomb):
         s1, c1 = math.sin(th1), math.cos(th1)
         sd, cd = math.sin(d), math.cos(d)
     Q1, Q2 = _viscous(w1, w2, k)
-    if coulomb:
-        q1, q2 = _coulomb(w1, w2, k)
+    if extra:
+        q1, q2 = _extra(w1, w2, k)
         Q1 += q1
         Q2 += q2
     a1, a2 = _kernel((c1, s1, cd, sd), w1, w2, sums, (Q1, Q2), k)
@@ -134,18 +136,18 @@ def step_c(x, t, h, deps, ramp, k, method):
     CPU-second), and the live path on a block of one compiled ~5x slower
     cold (29 s against 6 s under load) for no gain.
     """
-    coulomb = k.tau_c1 != 0.0 or k.tau_c2 != 0.0
+    extra = _consts_have_extra(k)
     s_start, s_mid, s_end = _stage_sums(t, h, deps, 0, ramp, k.m_plate)
-    k1 = _deriv(x, s_start, k, False, coulomb)
+    k1 = _deriv(x, s_start, k, False, extra)
     if method == 0:  # rk4
         hh = 0.5 * h
-        k2 = _deriv(_axpy(x, hh, k1), s_mid, k, False, coulomb)
-        k3 = _deriv(_axpy(x, hh, k2), s_mid, k, False, coulomb)
-        k4 = _deriv(_axpy(x, h, k3), s_end, k, False, coulomb)
+        k2 = _deriv(_axpy(x, hh, k1), s_mid, k, False, extra)
+        k3 = _deriv(_axpy(x, hh, k2), s_mid, k, False, extra)
+        k4 = _deriv(_axpy(x, h, k3), s_end, k, False, extra)
         h6 = h / 6.0
         return (x[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), x[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
                 x[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]), x[3] + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])), k1
-    k2 = _deriv(_axpy(x, h, k1), s_end, k, False, coulomb)  # heun
+    k2 = _deriv(_axpy(x, h, k1), s_end, k, False, extra)  # heun
     hh = 0.5 * h
     return (x[0] + hh * (k1[0] + k2[0]), x[1] + hh * (k1[1] + k2[1]), x[2] + hh * (k1[2] + k2[2]), x[3] + hh * (k1[3] + k2[3])), k1
 
@@ -175,18 +177,41 @@ def _work(n):
 
 @_njit_inline
 def _consts(P, i):
-    """Trial i's parameters from the (11, W) matrix (row r holds StarConsts field r)."""
-    return StarConsts(P[0, i], P[1, i], P[2, i], P[3, i], P[4, i], P[5, i], P[6, i], P[7, i], P[8, i], P[9, i], P[10, i])
+    """Trial i's parameters from the (len(PARAM_VECTOR), W) matrix (row r holds StarConsts field r)."""
+    return StarConsts(P[0, i], P[1, i], P[2, i], P[3, i], P[4, i], P[5, i], P[6, i], P[7, i], P[8, i], P[9, i], P[10, i],
+                      P[11, i], P[12, i], P[13, i], P[14, i], P[15, i])
+
+
+assert len(PARAM_VECTOR) == 16, "_consts lists every row of the parameter matrix by hand (numba takes no *args here)"
 
 
 @_njit_inline
-def _stage_loop(Y, Kp, frac, h, S, s_row, P, Kout, poly, coulomb):
+def _consts_have_extra(k):
+    """Does a trial (StarConsts) use any torque beyond the viscous ones (EXTRA_TORQUE_FIELDS)?"""
+    return (k.tau_c1 != 0.0 or k.tau_c2 != 0.0 or k.drag1 != 0.0 or k.drag2 != 0.0
+            or k.bearing_b != 0.0 or k.bearing_tau_c != 0.0 or k.bearing_drag != 0.0)
+
+
+assert EXTRA_TORQUE_FIELDS == ("tau_c1", "tau_c2", "drag1", "drag2", "bearing_b", "bearing_tau_c", "bearing_drag")
+
+
+@_njit_inline
+def _has_extra(P, i):
+    """Does trial i use any torque beyond the viscous ones (rows of EXTRA_TORQUE_FIELDS)?"""
+    for r in _EXTRA_ROWS:
+        if P[r, i] != 0.0:
+            return True
+    return False
+
+
+@_njit_inline
+def _stage_loop(Y, Kp, frac, h, S, s_row, P, Kout, poly, extra):
     """Kout = f(Y + frac * h * Kp) for every trial of a block; plate sums in rows s_row.. of S."""
     for i in range(Y.shape[1]):
         c = frac * h[i]
         x = (Y[0, i] + c * Kp[0, i], Y[1, i] + c * Kp[1, i], Y[2, i] + c * Kp[2, i], Y[3, i] + c * Kp[3, i])
         sums = (S[s_row, i], S[s_row + 1, i], S[s_row + 2, i])
-        Kout[0, i], Kout[1, i], Kout[2, i], Kout[3, i] = _deriv(x, sums, _consts(P, i), poly, coulomb)
+        Kout[0, i], Kout[1, i], Kout[2, i], Kout[3, i] = _deriv(x, sums, _consts(P, i), poly, extra)
 
 
 @_njit
@@ -198,20 +223,20 @@ def _stage_fast(Y, Kp, frac, h, S, s_row, P, Kout):
 
 
 @_njit
-def _stage_any(Y, Kp, frac, h, S, s_row, P, Kout, poly, coulomb):
-    _stage_loop(Y, Kp, frac, h, S, s_row, P, Kout, poly, coulomb)
+def _stage_any(Y, Kp, frac, h, S, s_row, P, Kout, poly, extra):
+    _stage_loop(Y, Kp, frac, h, S, s_row, P, Kout, poly, extra)
 
 
 @_njit_inline
-def _stage(Y, Kp, frac, h, S, s_row, P, Kout, poly, coulomb):
-    if poly and not coulomb:
+def _stage(Y, Kp, frac, h, S, s_row, P, Kout, poly, extra):
+    if poly and not extra:
         _stage_fast(Y, Kp, frac, h, S, s_row, P, Kout)
     else:
-        _stage_any(Y, Kp, frac, h, S, s_row, P, Kout, poly, coulomb)
+        _stage_any(Y, Kp, frac, h, S, s_row, P, Kout, poly, extra)
 
 
 @_njit
-def _steps_block(Y, S, P, W, method, poly, coulomb, ramps):
+def _steps_block(Y, S, P, W, method, poly, extra, ramps):
     """W.Yn = one step (length W.h) of every trial of the block, W.K1 = f at its start.
 
     S (9, W): plate sums at the stage times (start, middle, end; :func:`_stage_sums`);
@@ -222,16 +247,16 @@ def _steps_block(Y, S, P, W, method, poly, coulomb, ramps):
     """
     h, Z, K1, K2, K3, K4, Yn = W
     mid, end = (3, 6) if ramps else (0, 0)
-    _stage(Y, Z, 0.0, h, S, 0, P, K1, poly, coulomb)
+    _stage(Y, Z, 0.0, h, S, 0, P, K1, poly, extra)
     if method == 0:  # rk4
-        _stage(Y, K1, 0.5, h, S, mid, P, K2, poly, coulomb)
-        _stage(Y, K2, 0.5, h, S, mid, P, K3, poly, coulomb)
-        _stage(Y, K3, 1.0, h, S, end, P, K4, poly, coulomb)
+        _stage(Y, K1, 0.5, h, S, mid, P, K2, poly, extra)
+        _stage(Y, K2, 0.5, h, S, mid, P, K3, poly, extra)
+        _stage(Y, K3, 1.0, h, S, end, P, K4, poly, extra)
         for c in range(4):
             for i in range(Y.shape[1]):
                 Yn[c, i] = Y[c, i] + h[i] / 6.0 * (K1[c, i] + 2.0 * K2[c, i] + 2.0 * K3[c, i] + K4[c, i])
     else:  # heun
-        _stage(Y, K1, 1.0, h, S, end, P, K2, poly, coulomb)
+        _stage(Y, K1, 1.0, h, S, end, P, K2, poly, extra)
         for c in range(4):
             for i in range(Y.shape[1]):
                 Yn[c, i] = Y[c, i] + 0.5 * h[i] * (K1[c, i] + K2[c, i])
@@ -289,10 +314,10 @@ def _block_c(t_out, bps, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
     m = t_out.size
     nb = bps.shape[1]
     P = np.ascontiguousarray(prms.T)
-    coulomb = False
+    extra = False
     ramped = False
     for i in range(W):
-        coulomb = coulomb or P[7, i] != 0.0 or P[8, i] != 0.0  # rows of tau_c1, tau_c2
+        extra = extra or _has_extra(P, i)
         ramped = ramped or ramps[i] > 0.0
     ptr = np.zeros(W, dtype=np.int64)
     jj = np.zeros(W, dtype=np.int64)
@@ -325,7 +350,7 @@ def _block_c(t_out, bps, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
                         t[i], h[i], deps, i, ramps[i], P[10, i])
                 else:
                     S[0, i], S[1, i], S[2, i] = _plate_sums(t[i], t[i] + 0.5 * h[i], deps, i, 0.0, P[10, i])
-            _steps_block(Y, S, P, work, method, poly, coulomb, ramped)
+            _steps_block(Y, S, P, work, method, poly, extra, ramped)
             for i in range(W):
                 if not h[i] > 0.0:
                     continue
@@ -342,7 +367,7 @@ def _block_c(t_out, bps, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
                         if not have_f1:
                             kk = _consts(P, i)
                             sums = _plate_sums(stop, t[i] + 0.5 * hi, deps, i, ramps[i], P[10, i])
-                            f10, f11, f12, f13 = _deriv((Yn[0, i], Yn[1, i], Yn[2, i], Yn[3, i]), sums, kk, poly, coulomb)
+                            f10, f11, f12, f13 = _deriv((Yn[0, i], Yn[1, i], Yn[2, i], Yn[3, i]), sums, kk, poly, extra)
                             have_f1 = True
                         s = min(max((t_out[j] - t[i]) / hi, 0.0), 1.0)
                         h00, h10, h01, h11 = _hermite_weights(s, hi)

@@ -25,10 +25,12 @@ dP2/dth2 = -P1, Lagrange's equations reduce to
     [J_st + L1^2 P0    L1 L2 P2          ] [th1'']   [Q1 + g L1 P4 + L1 L2 P1 th2'^2                    ]
     [L1 L2 P2          L2^2 (P3+m_arm/3) ] [th2''] = [Q2 + g L2 cos(th2) (P3 + m_arm/2) - L1 L2 P1 th1'^2]
 
-Generalised forces (paper Eq. 3 as printed, plus the spec's Coulomb term):
+Generalised forces (paper Eq. 3 as printed, plus the spec's Coulomb term
+and the library terms of its "Beyond the named list", zero by default):
 
-    Q1 = -b1 th1' - tau_c1 tanh(th1' / eps)
-    Q2 = -(b1 + b2) th2' - tau_c2 tanh(th2' / eps),   eps = 0.01 rad/s
+    Q1 = -b1 th1' - tau_c1 tanh(th1' / eps) - drag1 th1' |th1'| - B(w)
+    Q2 = -(b1 + b2) th2' - tau_c2 tanh(th2' / eps) - drag2 th2' |th2'| + B(w),   eps = 0.01 rad/s
+    B(w) = bearing_b w + bearing_tau_c tanh(w / eps) + bearing_drag w |w|,   w = th1' - th2'
 
 Differences from the printed Eq. 14 (full list, checked term by term in
 tests/deathstar/test_eq14_discrepancies.py; see plugins/deathstar/README.md):
@@ -121,16 +123,28 @@ def viscous_torques(w1, w2, p):
     return -p.b1 * w1, -(p.b1 + p.b2) * w2
 
 
-def coulomb_torques(w1, w2, p):
-    """The spec's Coulomb friction, smoothed by tanh(omega / 0.01 rad/s)."""
-    return -p.tau_c1 * np.tanh(w1 / COULOMB_EPS), -p.tau_c2 * np.tanh(w2 / COULOMB_EPS)
+def extra_torques(w1, w2, p):
+    """Every torque beyond Eq. 3's viscous damping, zero in the baseline model (so the compiled
+    paths skip it when all its fields are 0):
+
+    * the spec's Coulomb friction, smoothed by tanh(omega / 0.01 rad/s): -tau_c_k tanh(th_k' / eps);
+    * quadratic (air) drag on each coordinate, a library term: -drag_k th_k' |th_k'|;
+    * the star bearing between star and arm resisting the rate it actually sees, w = th1' - th2'
+      (library terms: viscous, Coulomb, quadratic in w): it turns the star back, the arm forward.
+
+    Plain arithmetic in one function: numba compiles it as it stands (no calls to Python helpers)."""
+    w = w1 - w2
+    bearing = p.bearing_b * w + p.bearing_tau_c * np.tanh(w / COULOMB_EPS) + p.bearing_drag * w * abs(w)
+    q1 = -p.tau_c1 * np.tanh(w1 / COULOMB_EPS) - p.drag1 * w1 * abs(w1) - bearing
+    q2 = -p.tau_c2 * np.tanh(w2 / COULOMB_EPS) - p.drag2 * w2 * abs(w2) + bearing
+    return q1, q2
 
 
 def generalised_forces(w1, w2, p):
     """Non-conservative torques (Q1, Q2) of the bearings."""
     v1, v2 = viscous_torques(w1, w2, p)
-    c1, c2 = coulomb_torques(w1, w2, p)
-    return v1 + c1, v2 + c2
+    e1, e2 = extra_torques(w1, w2, p)
+    return v1 + e1, v2 + e2
 
 
 # ---------------------------------------------------------------------------

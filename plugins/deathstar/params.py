@@ -34,8 +34,9 @@ TABLE1 = {
 class StarParams:
     """Physical parameters. Any field may be a float or an array of shape (N,).
 
-    The last four fields are the named model extensions of the spec; their
-    zero values give the paper's baseline model.
+    tau_c1 .. departure_time are the spec's named model extensions, drag1 ..
+    bearing_drag its library terms; their zero values give the paper's
+    baseline model.
     """
 
     L1: Any = TABLE1["L1"]  # m, star arm length
@@ -51,6 +52,12 @@ class StarParams:
     tau_c2: Any = 0.0  # N m, Coulomb friction, hinge bearing
     arm_mass: Any = 0.0  # kg, hinge arm as a uniform rod
     departure_time: Any = 0.0  # s, linear mass ramp length (0 = instant)
+    # Terms of the library `platform diagnose` may discover (shared/spec/measured-data.md, "Beyond the named list")
+    drag1: Any = 0.0  # N m s^2, quadratic drag on theta1: Q1 -= drag1 th1' |th1'|
+    drag2: Any = 0.0  # N m s^2, quadratic drag on theta2: Q2 -= drag2 th2' |th2'|
+    bearing_b: Any = 0.0  # N m s, star bearing, viscous in w = th1' - th2': Q1 -= c w, Q2 += c w
+    bearing_tau_c: Any = 0.0  # N m, star bearing, Coulomb in w: c tanh(w / 0.01)
+    bearing_drag: Any = 0.0  # N m s^2, star bearing, quadratic in w: c w |w|
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -79,17 +86,20 @@ class StarParams:
 # The fields the equations of motion read during integration, in the order of
 # the compiled layouts (shot_to_departure_s and departure_time shape the plate
 # schedule instead; see deathstar.schedule).
-PARAM_VECTOR = ("L1", "L2", "b1", "b2", "m_st", "J_st", "g", "tau_c1", "tau_c2", "arm_mass", "m_plate")
+PARAM_VECTOR = ("L1", "L2", "b1", "b2", "m_st", "J_st", "g", "tau_c1", "tau_c2", "arm_mass", "m_plate",
+                "drag1", "drag2", "bearing_b", "bearing_tau_c", "bearing_drag")
 StarConsts = namedtuple("StarConsts", PARAM_VECTOR)
 # Row of each field in a param_vector matrix, by name (compiled code reads rows by these).
 ROW = StarConsts(*range(len(PARAM_VECTOR)))
+# The fields of the torques beyond Eq. 3's viscous ones (eom.extra_torques): all zero, those are skipped.
+EXTRA_TORQUE_FIELDS = ("tau_c1", "tau_c2", "drag1", "drag2", "bearing_b", "bearing_tau_c", "bearing_drag")
 
 
 def param_vector(p: StarParams) -> np.ndarray:
-    """Parameters as float array (..., 11) in PARAM_VECTOR order, for compiled code."""
+    """Parameters as float array (..., len(PARAM_VECTOR)) in PARAM_VECTOR order, for compiled code."""
     return np.stack(np.broadcast_arrays(*[np.asarray(getattr(p, k), dtype=float) for k in PARAM_VECTOR]), axis=-1)
 
 
 def star_consts(prm: np.ndarray) -> StarConsts:
-    """One trial's parameter vector (11,) as named floats."""
+    """One trial's parameter vector (len(PARAM_VECTOR),) as named floats."""
     return StarConsts(*(float(v) for v in prm))

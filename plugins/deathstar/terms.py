@@ -3,7 +3,7 @@
 Each term is one coefficient added to the baseline, in a form fixed by
 docs/spec/measured-data.md ("Beyond the named list"). Force terms act
 through :class:`deathstar.dynamics.StarParams` fields (the one set of
-equations in dynamics.py); observation terms through
+equations, deathstar.dynamics: ``generalised_forces``, ``extra_torques``); observation terms through
 :class:`deathstar.measured.Observation` (the measurement, not the physics).
 A term behaves like a one-parameter model extension (``name``, ``target``,
 ``parameters``, ``apply``), so the generic fitting machinery fits it the same way.
@@ -65,6 +65,11 @@ LIBRARY: tuple[Term, ...] = (
     Term("viscous", "theta2", "N m s", 0.0, 10.0, _plus(b2=1.0), "Q2 -= c theta2'"),
     Term("coulomb", "theta1", "N m", 0.0, 5.0, _plus(tau_c1=1.0), "Q1 -= c tanh(theta1' / 0.01)"),
     Term("coulomb", "theta2", "N m", 0.0, 5.0, _plus(tau_c2=1.0), "Q2 -= c tanh(theta2' / 0.01)"),
+    Term("quadratic_drag", "theta1", "N m s^2", 0.0, 2.0, _plus(drag1=1.0), "Q1 -= c theta1' |theta1'|"),
+    Term("quadratic_drag", "theta2", "N m s^2", 0.0, 20.0, _plus(drag2=1.0), "Q2 -= c theta2' |theta2'|"),
+    Term("bearing_viscous", "bearing", "N m s", 0.0, 10.0, _plus(bearing_b=1.0), "Q1 -= c w, Q2 += c w; w = theta1' - theta2'"),
+    Term("bearing_coulomb", "bearing", "N m", 0.0, 5.0, _plus(bearing_tau_c=1.0), "Q1 -= c tanh(w / 0.01), Q2 += the same"),
+    Term("bearing_quadratic_drag", "bearing", "N m s^2", 0.0, 2.0, _plus(bearing_drag=1.0), "Q1 -= c w |w|, Q2 += c w |w|"),
     Term("angle_offset", "theta1", "rad", -0.2, 0.2, _plus(angle_offset1=1.0), "measured theta1 = theta1 + c"),
     Term("angle_offset", "theta2", "rad", -0.2, 0.2, _plus(angle_offset2=1.0), "measured theta2 = theta2 + c"),
     Term("time_offset", "", "s", -0.05, 0.05, _plus(time_offset=1.0), "measured theta(t) = model theta(t - c)"),

@@ -3,7 +3,8 @@
 sympy builds the Lagrangian from the paper's Eqs. 4-6 (positions, potential
 and kinetic energy; velocities by differentiating the positions, not from
 Eq. 7/8) with five arbitrary plate masses, adds the spec's extension terms
-(hinge arm as a uniform rod; Coulomb friction), and applies Lagrange's
+(hinge arm as a uniform rod; Coulomb friction) and its library terms
+(quadratic drag, star-bearing terms in th1' - th2'), and applies Lagrange's
 equations with the Eq. 3 damping. Mass matrix and remaining terms are
 evaluated at random states, masses and parameters and the 2x2 system is
 solved numerically; dynamics.accelerations must agree to ~1e-10.
@@ -24,6 +25,7 @@ N_PLATES = 5
 def symbolic():
     t = sp.symbols("t")
     L1, L2, m_st, J, g, m_arm, b1, b2, tc1, tc2 = sp.symbols("L1 L2 m_st J_st g m_arm b1 b2 tau_c1 tau_c2", real=True)
+    dr1, dr2, bb, btc, bdr = sp.symbols("drag1 drag2 bearing_b bearing_tau_c bearing_drag", real=True)
     m = sp.symbols("m1:6", real=True)
     th1, th2 = sp.Function("th1")(t), sp.Function("th2")(t)
     alpha = 2 * sp.pi / 5
@@ -38,6 +40,11 @@ def symbolic():
     Lag = T - V
     eps = dynamics.COULOMB_EPS
     Q = [-b1 * d(th1) - tc1 * sp.tanh(d(th1) / eps), -(b1 + b2) * d(th2) - tc2 * sp.tanh(d(th2) / eps)]
+    # library terms, from the spec's table: drag on each coordinate, and the star bearing in w = th1' - th2'
+    Q = [Q[0] - dr1 * d(th1) * sp.Abs(d(th1)), Q[1] - dr2 * d(th2) * sp.Abs(d(th2))]
+    w = d(th1) - d(th2)
+    B = bb * w + btc * sp.tanh(w / eps) + bdr * w * sp.Abs(w)
+    Q = [Q[0] - B, Q[1] + B]
     q = [th1, th2]
     EL = [d(sp.diff(Lag, d(qk))) - sp.diff(Lag, qk) - Qk for qk, Qk in zip(q, Q)]
     a1s, a2s, w1s, w2s, q1s, q2s = sp.symbols("a1 a2 w1 w2 q1 q2")
@@ -48,7 +55,7 @@ def symbolic():
     EL = [e.subs({th1: q1s, th2: q2s}) for e in EL]
     M = sp.Matrix([[sp.diff(e, a) for a in (a1s, a2s)] for e in EL])
     rest = sp.Matrix([e.subs({a1s: 0, a2s: 0}) for e in EL])
-    args = (q1s, w1s, q2s, w2s, *m, L1, L2, m_st, J, g, m_arm, b1, b2, tc1, tc2)
+    args = (q1s, w1s, q2s, w2s, *m, L1, L2, m_st, J, g, m_arm, b1, b2, tc1, tc2, dr1, dr2, bb, btc, bdr)
     energy = (T + V).subs({d(th1): w1s, d(th2): w2s}).subs({th1: q1s, th2: q2s})
     return sp.lambdify(args, M, "numpy"), sp.lambdify(args, rest, "numpy"), sp.lambdify(args, energy, "numpy")
 
@@ -61,12 +68,16 @@ def _random_case(rng):
         m_st=rng.uniform(5, 40), m_plate=1.0, J_st=rng.uniform(0.1, 3), g=rng.uniform(5, 12),
         tau_c1=rng.uniform(0, 1) * (rng.random() < 0.5), tau_c2=rng.uniform(0, 1) * (rng.random() < 0.5),
         arm_mass=rng.uniform(0, 5) * (rng.random() < 0.5),
+        drag1=rng.uniform(0, 0.5) * (rng.random() < 0.5), drag2=rng.uniform(0, 2) * (rng.random() < 0.5),
+        bearing_b=rng.uniform(0, 2) * (rng.random() < 0.5), bearing_tau_c=rng.uniform(0, 1) * (rng.random() < 0.5),
+        bearing_drag=rng.uniform(0, 0.5) * (rng.random() < 0.5),
     )
     return x, masses, p
 
 
 def _sym_args(x, masses, p):
-    return (*x, *masses, p.L1, p.L2, p.m_st, p.J_st, p.g, p.arm_mass, p.b1, p.b2, p.tau_c1, p.tau_c2)
+    return (*x, *masses, p.L1, p.L2, p.m_st, p.J_st, p.g, p.arm_mass, p.b1, p.b2, p.tau_c1, p.tau_c2,
+            p.drag1, p.drag2, p.bearing_b, p.bearing_tau_c, p.bearing_drag)
 
 
 def test_numeric_eom_equals_symbolic_derivation(symbolic):
