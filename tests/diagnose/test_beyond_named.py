@@ -126,3 +126,17 @@ def test_unlisted_friction_or_drag_is_discovered(tmp_path, form, coordinate, val
     assert [(t["form"], t["coordinate"]) for t in rep["terms"]] == [(form, coordinate)], rep["terms"]
     assert rep["terms"][0]["coefficient"] == pytest.approx(value, rel=rel)
     assert rep["parameters"] == {} and rep["at_noise_floor"] and _at_floor(rep)
+
+
+def test_nothing_reaches_the_floor_is_unexplained_with_the_gap(tmp_path):
+    """A camera tilt with the term library switched off: no named cause can offset an angle, so the
+    verdict must be `unexplained`, with the remaining RMS above the noise per angle and where it is."""
+    make_dataset(tmp_path / "ds", effects={("angle_offset", "theta1"): 0.03}, n_trials=3, duration=4.0, fps=30.0, seed=25)
+    rep = diagnose(tmp_path / "ds", discover_terms=False).report
+    assert rep["cause"] == "unexplained" and not rep["at_noise_floor"], rep["candidates"]
+    assert rep["parameters"] == {} and rep["terms"] == [] and "closest" in rep
+    gap = rep["gap"]
+    # a constant 30 mrad offset on theta1 only: a large gap there (the closest model and the heard-time
+    # calibration absorb some of it), little on theta2
+    assert gap["rms_rad"]["theta1"] > 0.01 and gap["rms_rad"]["theta1"] > 3 * gap["rms_rad"]["theta2"]
+    assert gap["largest"]["output"] == "theta1" and gap["largest"]["rms_rad"] > 0.01 and "phase" in gap["largest"]

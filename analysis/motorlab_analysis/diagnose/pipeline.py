@@ -52,19 +52,11 @@ STAGES = ("noise and outliers", "baseline", "coarse grid", "single causes", "pai
 def write_extension(diagnosis: "Diagnosis", path: str | Path) -> Path:
     """The final model as the target's model-extension file (named, compound or discovered; ``none``: the baseline).
 
-    For ``unexplained`` the closest model tried is written, under its own name, so the file
-    always simulates what ``extended_rms_rad`` scored."""
+    For ``unexplained`` the closest model tried is written (the report's ``closest``), so the
+    file always simulates what ``extended_rms_rad`` scored."""
     rep, model = diagnosis.report, targets.measured_model(diagnosis.target)
-    if rep["cause"] == "unexplained":
-        c = diagnosis.chosen
-        members = getattr(c.model, "members", [])
-        if members and all(hasattr(m, "form") for m in members):
-            cause, params, terms = "discovered", {}, [(m.form, m.coordinate, c.parameters[m.name]) for m in members]
-        else:
-            cause, params, terms = c.name, dict(c.parameters), []
-    else:
-        cause, params = rep["cause"], {k: float(v) for k, v in diagnosis.named_parameters.items()}
-        terms = [(t.form, t.coordinate, float(v)) for t, v in diagnosis.terms]
+    cause, params, terms = diagnosis.model_verdict
+    terms = [(t.form, t.coordinate, float(v)) for t, v in terms]
     fitted_on = {
         "dataset": str(diagnosis.dataset.path),
         "verdict": rep["cause"],
@@ -97,7 +89,7 @@ class Diagnosis:
     terms: list[tuple[Any, float]] = field(default_factory=list)  # (library term, coefficient) when discovered
     discovery: discovery.Discovery | None = None
     target: str = ""
-    named_parameters: dict[str, float] = field(default_factory=dict)  # the reported parameters, unrounded
+    model_verdict: tuple = ("none", {}, [])  # (cause, parameters unrounded, [(term, coefficient)]) of the final model
     stage_seconds: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -226,18 +218,16 @@ def diagnose(
     valid = [base_c] + [c for c in singles if selection.beats(c, base_c)]
     best = selection.pick(valid)
 
-    progress.enter("pairs")
-    if not adequacy.at_floor(best, floor):
-        pairs = _combinations(ctx, selection.pair_plan(singles, base_c), by_members, by_name, "pairs")
-        evaluated += pairs
-        valid += [c for c in pairs if selection.every_member_earns(c, by_members)]
+    combos: list[Candidate] = []
+    for stage in ("pairs", "triples"):  # each only while the best valid model misses the floor
+        if adequacy.at_floor(best, floor):
+            break
+        progress.enter(stage)
+        plan = selection.pair_plan(singles, base_c) if stage == "pairs" else selection.triple_plan(combos, by_members)
+        combos = _combinations(ctx, plan, by_members, by_name, stage)
+        evaluated += combos
+        valid += [c for c in combos if selection.every_member_earns(c, by_members)]
         best = selection.pick(valid)
-        progress.enter("triples")
-        if not adequacy.at_floor(best, floor):
-            triples = _combinations(ctx, selection.triple_plan(pairs, by_members), by_members, by_name, "triples")
-            evaluated += triples
-            valid += [c for c in triples if selection.every_member_earns(c, by_members)]
-            best = selection.pick(valid)
 
     found = None
     library = tuple(getattr(model, "terms", ()))
@@ -267,7 +257,8 @@ def diagnose(
         message = f"final fit at the accurate step ({method}, dt = {final_dt or 'default'}) on all trials and every fold, from the search fits"
     at_floor = adequacy.at_floor(chosen, floor)
 
-    cause, parameters, term_values = _verdict(kind, chosen, model, base)
+    verdict = _verdict(chosen, model, base)  # what the final model is, in the spec's terms
+    cause, parameters, term_values = ("unexplained", {}, []) if kind == "unexplained" else verdict
     ranked = sorted(evaluated, key=lambda c: c.heldout.pooled)
     others = [c for c in ranked if c.name != chosen.name]
     report = {
@@ -292,7 +283,8 @@ def diagnose(
     }
     if kind == "unexplained":
         report["gap"] = adequacy.gap(fctx, chosen, floor, [[t for t, _ in s] for s in data.shots])
-        report["closest"] = {"model": chosen.name, "parameters": _rounded(chosen.parameters)}
+        report["closest"] = {"cause": verdict[0], "parameters": _rounded(verdict[1]), "terms": [t.as_dict(_round(c)) for t, c in verdict[2]],
+                             "model": chosen.name}
     if found is not None:
         report["discovery"] = [{**r, "heldout_rms_rad": _round(r["heldout_rms_rad"])} for r in found.rounds]
     progress.show("done", 15)
@@ -301,16 +293,15 @@ def diagnose(
         report=report, dataset=dataset, noise=est, noise_by_output=floor, data=data, outputs=outputs, candidates=ranked,
         chosen=chosen, baseline=base_f, runner_up=others[0] if others else None, folds=folds,
         seconds=time.perf_counter() - t_start, n_simulated_rows=ctx.sim.n_rows + fctx.sim.n_rows, final_fit_message=message,
-        at_noise_floor=at_floor, terms=term_values, discovery=found, target=target_names[0], named_parameters=parameters,
+        at_noise_floor=at_floor, terms=term_values, discovery=found, target=target_names[0], model_verdict=verdict,
         stage_seconds=progress.seconds,
     )
 
 
-def _verdict(kind: str, chosen: Candidate, model: Any, base: Any) -> tuple[str, dict[str, float], list]:
-    """(cause, named parameters, [(term, coefficient)]) of the final model, in the spec's terms."""
-    if kind == "unexplained":
-        return "unexplained", {}, []
-    if kind == "named":
+def _verdict(chosen: Candidate, model: Any, base: Any) -> tuple[str, dict[str, float], list]:
+    """(cause, named parameters, [(term, coefficient)]) of a model, in the spec's terms."""
+    members = getattr(chosen.model, "members", [])
+    if not (members and all(hasattr(m, "form") for m in members)):  # the baseline or named causes
         return chosen.name, dict(chosen.parameters), []
     named = model.named_equivalent(chosen.parameters, base) if hasattr(model, "named_equivalent") else None
     if named is not None:  # a term set that re-expresses a named cause is reported as that cause

@@ -66,8 +66,9 @@ def print_summary(diagnosis: Diagnosis, console) -> None:
         console.print(f"[bold]Cause: discovered[/] (no named cause or combination reached the noise floor)  {_fmt_terms(rep['terms'])}")
     elif cause == "unexplained":
         g = rep["gap"]
-        console.print(f"[bold red]Cause: unexplained[/] - nothing tried reaches the noise floor; closest: {rep['closest']['model']} "
-                      f"({_fmt_params(rep['closest']['parameters'])})")
+        close = rep["closest"]
+        console.print(f"[bold red]Cause: unexplained[/] - nothing tried reaches the noise floor; closest: {close['cause']} "
+                      f"({_fmt_params(close['parameters']) if close['parameters'] else _fmt_terms(close['terms']) or '-'})")
         console.print(f"  remaining RMS above the noise: {_per_output(g['rms_rad'])} rad; largest on {g['largest']['output']} "
                       f"in {g['largest']['phase']} ({g['largest']['rms_rad']:.4f} rad)")
     else:
