@@ -2,8 +2,8 @@
 
 Each term is one coefficient added to the baseline, in a form fixed by
 docs/spec/measured-data.md ("Beyond the named list"). Force terms act
-through :class:`deathstar.dynamics.StarParams` fields (the one set of
-equations, deathstar.dynamics: ``generalised_forces``, ``extra_torques``); observation terms through
+through :class:`deathstar.params.StarParams` fields (the one set of
+equations, deathstar.eom: ``generalised_forces``, ``extra_torques``); observation terms through
 :class:`deathstar.measured.Observation` (the measurement, not the physics).
 A term behaves like a one-parameter model extension (``name``, ``target``,
 ``parameters``, ``apply``), so the generic fitting machinery fits it the same way.
