@@ -52,7 +52,7 @@ class StarParams:
     tau_c2: Any = 0.0  # N m, Coulomb friction, hinge bearing
     arm_mass: Any = 0.0  # kg, hinge arm as a uniform rod
     departure_time: Any = 0.0  # s, linear mass ramp length (0 = instant)
-    # Terms of the library `platform diagnose` may discover (shared/spec/measured-data.md, "Beyond the named list")
+    # Terms of the library `platform diagnose` may discover (docs/spec/measured-data.md, "Beyond the named list")
     drag1: Any = 0.0  # N m s^2, quadratic drag on theta1: Q1 -= drag1 th1' |th1'|
     drag2: Any = 0.0  # N m s^2, quadratic drag on theta2: Q2 -= drag2 th2' |th2'|
     bearing_b: Any = 0.0  # N m s, star bearing, viscous in w = th1' - th2': Q1 -= c w, Q2 += c w

@@ -62,7 +62,7 @@ PARAMETERS: tuple[Param, ...] = (
     Param("tau_c2", 0.0, "N m", 0.0, 50.0, doc="Coulomb friction, hinge bearing"),
     Param("arm_mass", 0.0, "kg", 0.0, 100.0, doc="hinge arm as a uniform rod of this mass"),
     Param("departure_time", 0.0, "s", 0.0, 2.0, doc="a plate's mass ramps to 0 over this time (0 = instantly)"),
-    # Library terms `platform diagnose` may discover (shared/spec/measured-data.md); 0 = the paper's model.
+    # Library terms `platform diagnose` may discover (docs/spec/measured-data.md); 0 = the paper's model.
     Param("drag1", 0.0, "N m s^2", 0.0, 50.0, doc="quadratic drag on the star angle: Q1 -= c theta1' |theta1'|"),
     Param("drag2", 0.0, "N m s^2", 0.0, 50.0, doc="quadratic drag on the hinge angle: Q2 -= c theta2' |theta2'|"),
     Param("bearing_b", 0.0, "N m s", 0.0, 100.0, doc="star bearing, viscous in w = theta1' - theta2' (Q1 -= c w, Q2 += c w)"),

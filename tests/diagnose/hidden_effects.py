@@ -7,7 +7,7 @@ with each body's Jacobian J_j of its position written out by hand. This is
 a different route to the paper's Lagrangian than deathstar.dynamics' plate
 sums (P0..P4); it is the one sanctioned independent copy, for verification
 only. scipy's DOP853 (rtol 1e-9) integrates it piecewise between mass-change
-times. Hidden effects follow shared/spec/measured-data.md literally: the
+times. Hidden effects follow docs/spec/measured-data.md literally: the
 named causes' definitions, the library terms' forms, and the observation
 terms applied to the measurement.
 
