@@ -74,7 +74,7 @@ def test_tracked_video_gives_the_same_cause_as_its_source(tmp_path):
     source, tracked = _cause(tmp_path, truth_ds), _cause(tmp_path, tracked_ds)
     assert source["cause"] == "coulomb_friction" and source["at_noise_floor"]
     # Tracking error is not all white: what a 0.15 s local fit cannot tell from motion stays in
-    # the residual, and diagnose's noise-floor test (shared/spec/measured-data.md) may then call
+    # the residual, and diagnose's noise-floor test (docs/spec/measured-data.md) may then call
     # the tracked data "unexplained". Its closest model must still be the source's cause.
     verdict = tracked if tracked["cause"] != "unexplained" else tracked["closest"]
     assert verdict["cause"] == source["cause"], tracked
