@@ -179,10 +179,16 @@ class SyntheticCamera:
             self._patch_masks[key] = m
         return m
 
-    def _noise(self) -> np.ndarray:
+    def _noise(self, rng: np.random.Generator) -> np.ndarray:
         ch, cw = self.view.camera_size[1], self.view.camera_size[0]
-        k = int(self._rng.integers(len(self._noise_bank)))
-        dy, dx = (int(v) for v in self._rng.integers(0, self._pad, size=2))
+        while True:
+            k = int(rng.integers(len(self._noise_bank)))
+            dy, dx = (int(v) for v in rng.integers(0, self._pad, size=2))
+            # Never the previous frame's draw (1 in 4096): two frames with the same noise and
+            # light would be byte-identical, which a detector rightly takes for a duplicated frame.
+            if (k, dy, dx) != getattr(self, "_last_noise", None):
+                break
+        self._last_noise = (k, dy, dx)
         return self._noise_bank[k, dy:dy + ch, dx:dx + cw]
 
     # -- frames --------------------------------------------------------------
@@ -204,8 +210,9 @@ class SyntheticCamera:
         return cv2.warpPerspective(src, self.H, (cw, ch), flags=cv2.INTER_LINEAR, borderValue=0)
 
     def render(self, t0: float, t1: float, pulses: Iterable[Pulse] = (), patches: Sequence[Patch] = (),
-               extra: np.ndarray | None = None) -> np.ndarray:
-        """The uint8 image integrated over the exposure [t0, t1] (``extra``: more light, DN per pixel)."""
+               extra: np.ndarray | None = None, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The uint8 image integrated over the exposure [t0, t1] (``extra``: more light, DN per pixel;
+        ``rng``: draw this frame's noise from it, leaving the camera's own stream untouched)."""
         cfg = self.config
         exp = t1 - t0
         img = self._ambient_map * np.float32(cfg.ambient_dn * self.ambient_factor(t0, t1))
@@ -233,6 +240,6 @@ class SyntheticCamera:
         # Read noise plus the shot noise of the ambient light everywhere (the
         # vignette changes the latter by < 15 %); spots add their own shot noise.
         sd = math.sqrt(cfg.read_noise_dn**2 + cfg.shot_noise_gain * cfg.ambient_dn * self.ambient_factor(t0, t1))
-        img += np.float32(sd) * self._noise()
+        img += np.float32(sd) * self._noise(self._rng if rng is None else rng)
         np.clip(img, 0, 255, out=img)
         return (img + 0.5).astype(np.uint8)

@@ -72,7 +72,7 @@ class CameraRig:
                  detector_config: dict | None = None, keep_images: bool = False, refine: bool = True,
                  calibration=None):
         root = np.random.SeedSequence(seed)
-        clock_seed, render_seed = root.spawn(2)
+        clock_seed, render_seed, board_seed = root.spawn(3)  # the first two as before the board existed
         self.camera_config = camera
         self.view = view
         self.latency_s = latency_s
@@ -85,7 +85,7 @@ class CameraRig:
         # The real path: the board shown and photographed before the first frame, a fitted
         # mapping (and the projection mask it implies), never the view's exact homography.
         # (``calibration``: the same camera's fit from earlier in the session, after a restart.)
-        self.calibration = calibration or calibrate_geometry(self.camera, camera, view, t0_s - 1.0)
+        self.calibration = calibration or calibrate_geometry(self.camera, camera, view, t0_s - 1.0, seed=board_seed)
         self.pipeline = LaserPipeline(config=detector_config, homography=self.calibration.mapping,
                                       latency_s=latency_s, refine=refine)
         self.device_clock_offset_s = device_clock_offset_s  # the camera's own clock started earlier

@@ -53,14 +53,19 @@ def error_vs_exact(mapping, view: ViewGeometry, n: int = 17) -> dict[str, float]
 
 
 def calibrate_geometry(camera: SyntheticCamera, config: CameraConfig, view: ViewGeometry, t_start_s: float,
-                       frames: int = BOARD_FRAMES) -> RigCalibration:
-    """Show the board, capture ``frames`` exposures, fit and check the mapping."""
+                       frames: int = BOARD_FRAMES, seed=0) -> RigCalibration:
+    """Show the board, capture ``frames`` exposures, fit and check the mapping.
+
+    The board frames' noise comes from ``seed``, not from the camera's own
+    stream, so the session's laser frames are the same with or without it.
+    """
+    rng = np.random.default_rng(seed)
     layout = BoardLayout(projector_size=tuple(view.projector_size))
     light = camera.projection_light(layout.image())
     shots = []
     for k in range(frames):
         t0 = t_start_s + k * config.period_s
-        shots.append(camera.render(t0, t0 + config.exposure_s, extra=light))
+        shots.append(camera.render(t0, t0 + config.exposure_s, extra=light, rng=rng))
     image = np.median(np.stack(shots), axis=0).astype(np.uint8)
     source = f"simulated_rig: ChArUco board on the synthetic projector, median of {frames} synthetic camera frames"
     res = calibrate_from_image(image, layout, source=source)

@@ -74,6 +74,9 @@ SETTINGS: tuple[Param, ...] = (
     Param("seed_offset", 0, "", 0, 2**31 - 1, kind="int", doc="added to the session seed, for a different but reproducible shooter"),
     Param("frame_stats_s", 1.0, "s", 0.1, 60.0, doc="interval of the 'frame' statistics events"),
     Param("audit", True, kind="bool", doc="log camera crops, spot overlays and candidates around every hit (sensors.audit)"),
+    Param("refine_hits", False, kind="bool",
+          doc="report a hit when its pulse ends, Kalman-smoothed over its frames (a better position, 1-2 camera frames later); "
+              "false: at its rising edge, as the lab camera does"),
 )
 
 
@@ -133,7 +136,7 @@ class RigSession:
         pw, ph = projector_size
         self.shooter = SyntheticShooter(self.shooter_config, self._seed("idle", 0), rest_aim=(pw / 2, ph * 0.85))
         self.camera = CameraRig(self.camera_config, self.view, self._seed("camera", 0), t_start_ns / NS, self.latency_s,
-                                calibration=earlier.camera.calibration if earlier else None)
+                                calibration=earlier.camera.calibration if earlier else None, refine=bool(s["refine_hits"]))
         self._events: collections.deque[SensorEvent] = collections.deque()
         self._lock = threading.Lock()
         self.audit = AuditTrail(self.emit) if s["audit"] else None
