@@ -14,10 +14,21 @@ source dropped (index jumps) and frames the illumination guard suppressed
 do not count as dark: we did not see them, so we cannot say the laser was
 off.
 
-A hit is emitted when its track ends, or as soon as the track has lasted
-``hold_frames`` (a laser held on), so a pulse's hit arrives one frame after
-the pulse; the hit's *time* is its first frame's exposure midpoint minus the
-calibrated latency, so the delay in emitting it never moves it.
+A hit is emitted at the pulse's *rising edge*: in the first frame the spot
+is seen, with that exposure's timestamp and centroid (or a streak's start),
+so it reaches the target while the pulse is still on. Later frames of the
+same pulse update the emitted ``Hit`` in place (``n_frames``, ``held``,
+``track``) but are never new hits. The one exception: a recoil streak whose
+two ends are equally bright (a uniform smear) does not say where it began,
+so its hit waits one frame: the start is the end away from where the smear
+continues (the end seen first), or, when it does not continue, the
+brighter end. Duplicated frames (``Detections.status == "duplicate"``)
+neither start nor end a pulse. The hit's *time* is its first frame's
+exposure midpoint minus the calibrated latency.
+
+``emit="pulse_end"`` keeps the older behaviour (a hit when its track ends,
+or after ``hold_frames``): ``LaserPipeline(refine=True)`` needs the whole
+pulse to smooth its frames back to the onset.
 """
 
 from __future__ import annotations
@@ -39,6 +50,15 @@ class LatchConfig:
     latency_s: float = 0.0  # calibrated round trip subtracted from every onset
     max_lead_px: float = 150.0  # furthest a recoil smear is followed across the closed shutter
     recoil_radius_px: float = 60.0  # radius for the frame after a pulse's first (or second) frame
+    smear_px: float = 4.0  # a dot smeared this long (too short for a streak) also waits a frame for its direction
+    held_gap_frames: int = 2  # a held laser (>= hold_frames) ends only after this many dark frames
+    emit: str = "onset"  # "onset": at the rising edge; "pulse_end": when the track ends (for refine)
+
+    def __post_init__(self):
+        if self.emit not in ("onset", "pulse_end"):
+            from motorlab.errors import BadInput
+
+            raise BadInput(f"latch settings: emit={self.emit!r}; valid choices are 'onset', 'pulse_end'")
 
 
 @dataclass
@@ -81,6 +101,8 @@ class _Track:
     n_frames: int = 1
     dark: int = 0
     emitted: bool = False
+    pending: bool = False  # an ambiguous streak waiting one frame for its direction
+    hit: "Hit | None" = None  # the emitted hit, updated in place while the pulse lasts
     obs: list = field(default_factory=list)
     lead: list | None = None  # segments ((x0, y0), (x1, y1)) along which a smear may reappear next frame
 
@@ -100,11 +122,15 @@ class HitLatch:
 
     def update(self, spots: list[Spot], frame: Frame) -> list[Hit]:
         cfg = self.config
+        status = getattr(spots, "status", "ok")
+        if status == "duplicate":
+            return []  # the same exposure again: nothing new about any pulse
         prev_index = self._last_index
         self._note_period(frame)
-        seen = getattr(spots, "status", "ok") == "ok"
+        seen = status == "ok"
         t_mid = exposure_midpoint_ns(frame)
         unmatched = list(spots)
+        hits: list[Hit] = []
         # Greedy nearest association, tracks first so a held laser keeps its track.
         for tr in self._tracks:
             # A pulse that has just begun and was lit in the previous frame may
@@ -118,6 +144,9 @@ class HitLatch:
                     best, best_d = s, d
             if best is not None:
                 unmatched.remove(best)
+                if tr.pending:
+                    self._orient(tr, best)
+                    hits.append(self._emit(tr))
                 x, y = _leading_point(best, tr.last_x, tr.last_y)
                 near = (best.x, best.y) if (x, y) == best.other_end else (best.other_end or (best.x, best.y))
                 tr.last_x, tr.last_y, tr.last_index = x, y, frame.index
@@ -130,19 +159,27 @@ class HitLatch:
                 tr.dark += 1
         for s in unmatched:
             far = s.other_end or (s.x, s.y)
-            self._tracks.append(
-                _Track(first=s, first_frame=frame, last_x=far[0], last_y=far[1], last_index=frame.index,
-                       obs=[(t_mid, s.x, s.y, s.position_sd_px)], lead=self._lead(s, (s.x, s.y), far, frame))
-            )
-        hits: list[Hit] = []
+            tr = _Track(first=s, first_frame=frame, last_x=far[0], last_y=far[1], last_index=frame.index,
+                        obs=[(t_mid, s.x, s.y, s.position_sd_px)], lead=self._lead(s, (s.x, s.y), far, frame))
+            self._tracks.append(tr)
+            if cfg.emit == "onset":
+                if (s.is_streak and s.ambiguous) or (not s.is_streak and s.motion_px >= cfg.smear_px):
+                    tr.pending = True
+                else:
+                    hits.append(self._emit(tr))
         keep = []
         for tr in self._tracks:
-            if not tr.emitted and tr.n_frames >= cfg.hold_frames:
-                hits.append(self._hit(tr, held=True))
-                tr.emitted = True
-            if tr.dark >= cfg.gap_frames:
-                if not tr.emitted:
-                    hits.append(self._hit(tr, held=False))
+            if tr.hit is not None:
+                tr.hit.n_frames = tr.n_frames
+                tr.hit.track = list(tr.obs)
+            if tr.n_frames >= cfg.hold_frames:
+                if tr.hit is not None:
+                    tr.hit.held = True
+                elif cfg.emit == "pulse_end" and not tr.emitted:
+                    hits.append(self._emit(tr, held=True))
+            if tr.dark >= (cfg.held_gap_frames if tr.n_frames >= cfg.hold_frames else cfg.gap_frames):
+                if not tr.emitted:  # a pending streak that did not continue, or pulse_end
+                    hits.append(self._emit(tr))
                 continue
             keep.append(tr)
         self._tracks = keep
@@ -150,7 +187,7 @@ class HitLatch:
 
     def flush(self) -> list[Hit]:
         """Emit every pulse still open (end of a recording)."""
-        hits = [self._hit(tr, held=tr.n_frames >= self.config.hold_frames) for tr in self._tracks if not tr.emitted]
+        hits = [self._emit(tr) for tr in self._tracks if not tr.emitted]
         self._tracks = []
         return sorted(hits, key=lambda h: h.t_onset_ns)
 
@@ -198,6 +235,34 @@ class HitLatch:
                 del self._periods[:-64]
         self._last_arrival, self._last_index = frame.t_arrival_ns, frame.index
 
+    def _emit(self, tr: _Track, held: bool | None = None) -> Hit:
+        hit = self._hit(tr, tr.n_frames >= self.config.hold_frames if held is None else held)
+        tr.emitted, tr.pending = True, False
+        if self.config.emit == "onset":
+            tr.hit = hit
+        return hit
+
+    @staticmethod
+    def _orient(tr: _Track, cont: Spot) -> None:
+        """An ambiguous first streak, continued by ``cont``: it began at the end away from it."""
+        s = tr.first
+        cx, cy = cont.x, cont.y
+        if s.other_end is None:  # a short smear: its start is half its length back from the centroid
+            ux, uy = s.axis
+            if (cx - s.x) * ux + (cy - s.y) * uy < 0:
+                ux, uy = -ux, -uy
+            h = s.motion_px / 2
+            import dataclasses
+
+            tr.first = dataclasses.replace(s, x=s.x - ux * h, y=s.y - uy * h)
+            tr.obs[0] = (tr.obs[0][0], tr.first.x, tr.first.y, tr.obs[0][3])
+            return
+        a, b = (s.x, s.y), s.other_end
+        if math.hypot(a[0] - cx, a[1] - cy) < math.hypot(b[0] - cx, b[1] - cy):
+            s = tr.first = _swapped(s)
+            tr.last_x, tr.last_y = s.other_end
+            tr.obs[0] = (tr.obs[0][0], s.x, s.y, tr.obs[0][3])
+
     def _hit(self, tr: _Track, held: bool) -> Hit:
         s, f = tr.first, tr.first_frame
         latency_ns = int(round(self.config.latency_s * 1e9))
@@ -231,6 +296,12 @@ def _distance(s: Spot, tr: _Track) -> float:
 
 
 _LEAD_SAMPLES = np.linspace(0.0, 1.0, 9)[1:]
+
+
+def _swapped(s: Spot) -> Spot:
+    import dataclasses
+
+    return dataclasses.replace(s, x=s.other_end[0], y=s.other_end[1], other_end=(s.x, s.y), ambiguous=False)
 
 
 def _leading_point(s: Spot, x: float, y: float) -> tuple[float, float]:

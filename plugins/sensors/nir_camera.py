@@ -38,8 +38,9 @@ class NIRCameraSensor(Sensor):
         Param("source", "0", kind="str", doc="camera device index (e.g. '0') or a video file path"),
         Param("exposure_s", 0.0, "s", 0.0, 1.0, doc="manual exposure; 0 keeps the camera's own"),
         Param("gain", -1.0, "", -1.0, 1000.0, doc="manual gain; -1 keeps the camera's own"),
-        Param("k_sigma", 7.0, "sigma", 3.0, 50.0, doc="candidate threshold, sigmas of the 3x3-filtered background"),
-        Param("k_peak", 8.0, "sigma", 3.0, 100.0, doc="a spot's peak must reach this many sigmas"),
+        Param("k_sigma", 4.5, "sigma", 3.0, 50.0, doc="candidate threshold, sigmas of the 3x3-filtered background "
+              "(for MJPG noise; scaled x~1.6 for white sensor noise, see sensors/README.md)"),
+        Param("k_peak", 5.5, "sigma", 3.0, 100.0, doc="a spot's peak above its ring must reach this many sigmas (scaled likewise)"),
         Param("floor_dn", 3.0, "DN", 0.0, 255.0, doc="absolute floor on the filtered excess (grey levels)"),
         Param("calibration", "", kind="str", doc="calibration JSON from `platform calibrate` ('' = camera px)"),
         Param("latency_s", -1.0, "s", -1.0, 2.0, doc="round-trip latency to subtract; -1 = the calibration file's (else 0)"),

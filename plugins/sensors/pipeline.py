@@ -7,7 +7,6 @@ per hit.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +45,9 @@ class LaserPipeline:
         self.detector = SpotDetector(DetectorConfig.from_dict(config.get("detector")), mask=mask)
         latch_cfg = dict(config.get("latch") or {})
         latch_cfg["latency_s"] = latency_s
+        if refine:
+            # smoothing a pulse's frames back to its onset needs the whole pulse
+            latch_cfg.setdefault("emit", "pulse_end")
         self.latch = HitLatch(LatchConfig(**latch_cfg))
         self.refine = refine
         self.last_detections: Detections | None = None
@@ -59,16 +61,17 @@ class LaserPipeline:
         return [self._finish(h) for h in self.latch.flush()]
 
     def _finish(self, hit: Hit) -> Hit:
+        # In place: the latch keeps completing an onset hit (n_frames, held) while its pulse lasts.
         if self.refine and len(hit.track) >= 2:
             from .tracking import refine_pulse
 
-            x, y, sd, _ = refine_pulse(hit.track)
-            hit = dataclasses.replace(hit, x=x, y=y, uncertainty_px=sd)
+            hit.x, hit.y, hit.uncertainty_px, _ = refine_pulse(hit.track)
         if self.mapping is None:
             return hit
         p = self.mapping([(hit.x, hit.y), (hit.x + 1.0, hit.y), (hit.x, hit.y + 1.0)])
         # local scale: projector px per camera px, for the uncertainty
         scale = 0.5 * (np.hypot(*(p[1] - p[0])) + np.hypot(*(p[2] - p[0])))
-        return dataclasses.replace(
-            hit, x=float(p[0, 0]), y=float(p[0, 1]), x_cam=hit.x, y_cam=hit.y, uncertainty_px=hit.uncertainty_px * float(scale)
-        )
+        hit.x_cam, hit.y_cam = hit.x, hit.y
+        hit.x, hit.y = float(p[0, 0]), float(p[0, 1])
+        hit.uncertainty_px *= float(scale)
+        return hit

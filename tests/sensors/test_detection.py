@@ -125,14 +125,40 @@ def test_illumination_jump_suppresses_briefly_and_says_why():
     assert d.status == "ok" and len(d) == 1
 
 
+def test_a_lamp_lighting_a_third_of_the_view_neither_blinds_nor_fools_the_detector():
+    """The local level is removed before thresholding: the lit region's interior is
+    flat, its edge is not spot-shaped; a pulse inside the lit part is still found."""
+    scene = SpotScene(noise_sd=NOISE, seed=10)
+    det = SpotDetector()
+    i = warm(det, scene)
+    from sensors.synthetic_views import add_gaussian_spot, finish
+
+    def lit(j, spots=()):
+        img = scene.background(j)
+        img[:, :230] += 40.0  # a lamp lights a third of the view (the median brightness stays put)
+        for s in spots:
+            add_gaussian_spot(img, *s)
+        return det.process(frame(finish(img, NOISE), j))
+
+    first = lit(i)
+    assert first.status == "ok" and len(first) == 0
+    assert any(c.reason in ("too_large", "beside_large", "ring") for c in first.rejected)  # the lit edge was looked at
+    for j in range(i + 1, i + 6):  # a spot on content that changed is trusted once it has held still for 4 frames
+        assert len(lit(j)) == 0
+    d = lit(i + 6, [(120.3, 200.6, 40.0, 1.3)])
+    assert d.status == "ok"
+    assert [(round(s.x), round(s.y)) for s in d] == [(120, 201)]
+
+
 def test_too_many_bright_pixels_trips_the_guard():
     scene = SpotScene(noise_sd=NOISE, seed=10)
     det = SpotDetector()
     i = warm(det, scene)
-    img = scene.background(i)
-    img[:, :230] += 40.0  # a lamp lights a third of the view (the median brightness stays put)
     from sensors.synthetic_views import finish
 
+    det.config.max_bright_fraction = 0.01
+    img = scene.background(i)
+    img[::12, ::12] += 60.0  # a projected dot pattern: 0.7 % of the pixels, ~6 % once filtered; the median stays put
     d = det.process(frame(finish(img, NOISE), i))
     assert d.status == "suppressed" and "bright pixels" in d.reason and len(d) == 0
 

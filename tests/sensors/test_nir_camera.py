@@ -70,7 +70,9 @@ def test_hits_from_video_with_calibration_and_latency(video, tmp_path):
         assert e.data["projector_px"] and e.data["latency_s"] == 0.04
         # t_ns: the onset frame's exposure midpoint minus the calibrated latency
         assert e.t_ns == e.data["onset_arrival_ns"] - int(round(0.5e9 / FPS)) - 40_000_000
-    assert [e.data["n_frames"] for e in hits] == [1, 2]
+    # hits leave at their rising edge: the onset frame itself (the pulse at 30 lasts 2 frames)
+    assert [e.data["n_frames"] for e in hits] == [1, 1]
+    assert all(e.t_arrival_ns == e.data["onset_arrival_ns"] for e in hits)
     kinds = {e.kind for e in events}
     assert {"hit", "spot", "frame", "status"} <= kinds
     assert any("ok" in e.data.get("message", "") for e in events if e.kind == "status")

@@ -30,7 +30,7 @@ def register(sub) -> None:
     p.add_argument("--homography", metavar="H.json", help="camera->projector homography (3x3 JSON list) or calibration file")
     p.add_argument("-o", "--out", required=True, metavar="HITS.csv", help="output CSV")
     p.add_argument("--fps", type=float, default=None, help="frame rate when the file's own is missing or wrong")
-    p.add_argument("--k-sigma", type=float, default=None, help="candidate threshold in background sigmas (default 7)")
+    p.add_argument("--k-sigma", type=float, default=None, help="candidate threshold in background sigmas (default 4.5, scaled for white noise: sensors/README.md)")
     p.set_defaults(func=run)
 
 
@@ -42,7 +42,7 @@ def detect_video(video: str | Path, homography=None, fps: float | None = None, d
     from ..pipeline import as_mapping
 
     mapping = as_mapping(homography)
-    rows = []
+    hits = []
     # Learn the background from the first frames robustly, then search every
     # frame from the first: a shot in the opening frames is not lost to warm-up.
     with CameraSource(str(video), fps=fps) as src:
@@ -79,8 +79,11 @@ def detect_video(video: str | Path, homography=None, fps: float | None = None, d
             else:
                 t_rel = int(round(frame.index * period_ns))
             frame = dataclasses.replace(frame, t_arrival_ns=t_rel)
-            rows.extend(row(h) for h in pipe.process(frame))
-        rows.extend(row(h) for h in pipe.flush())
+            hits.extend(pipe.process(frame))
+        hits.extend(pipe.flush())
+    # Hits are emitted at their onset and completed in place (n_frames, held)
+    # while their pulse lasts: write them once the video is done.
+    rows = [row(h) for h in hits]
     if n == 0:
         raise BadInput(f"{video}: the video has no readable frames")
     rows.sort(key=lambda r: r["t"])
