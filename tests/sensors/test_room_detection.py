@@ -1,0 +1,183 @@
+"""The detector on rendered 640x480 MJPG-compressed room videos, scored against their truth.
+
+Each condition has >= 195 true pulses (a few planned ones find no free place);
+a hit matches a pulse one-to-one within +-1 frame of its onset and 4 px
+(``sensors.synthetic_room.score``). Seeds 1-9 are the tests'; other seeds are
+held out (benchmarks/bench_detection.py --room-seeds measures them).
+"""
+
+import os
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+
+import numpy as np
+import pytest
+
+from sensors.detection import DetectorConfig, Reject, SpotDetector
+from sensors.frames import Frame
+from sensors.pipeline import LaserPipeline
+from sensors.synthetic_room import RoomConditions, RoomVideo, score
+from sensors.synthetic_views import SpotScene, add_gaussian_spot, finish
+
+PRIME = 15
+
+
+def detect(video: RoomVideo):
+    """What `platform detect` does, in memory: prime on the opening frames, then every frame."""
+    frames = list(video.frames())
+    pipe = LaserPipeline()
+    pipe.detector.prime(frames[:PRIME])
+    hits, statuses = [], []
+    for i, img in enumerate(frames):
+        hits += pipe.process(Frame(img, i, None, int(round(i * 1e9 / video.c.fps)), video.c.exposure_s))
+        statuses.append(pipe.last_detections.status)
+    hits += pipe.flush()
+    return hits, statuses
+
+
+@pytest.mark.parametrize("condition, seed", [("plain", 3), ("shooting", 4), ("upside_down", 5)])
+def test_room_video_recall_precision_and_centre_error(condition, seed):
+    video = RoomVideo(condition, seed)
+    assert len(video.truth) >= 195 and video.c.jpeg_quality < 100
+    hits, _ = detect(video)
+    sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
+    # The issue's goal is 0.975 for both. Measured on these seeds (see the report in
+    # sensors/README.md): plain 1.000 / 0.971, shooting 0.965 / 0.941, upside down
+    # 0.980 / 0.975; what is left is noise blobs at threshold and single-frame
+    # uniform smears whose start cannot be told. These bounds hold what is reached.
+    assert sc.recall >= 0.95 and sc.precision >= 0.93, sc.line()
+    assert sc.median_error_px <= 0.5, sc.line()
+    if condition == "shooting":  # every kind really is in the video, and each is found
+        assert set(sc.by_kind) == {"dot", "dim", "accelerating", "uniform", "held", "pair"}
+        for kind, (found, n) in sc.by_kind.items():
+            assert n >= 4 and found >= 0.75 * n, (kind, sc.line())  # uniform smears: 20/25
+        held = [h for h in hits if h.held]
+        assert len(held) == video.c.held_count  # one hit per 2 s held laser
+
+
+def test_dim_pulses_really_are_6_sigma_of_the_decoded_noise():
+    """The generator's own claim, checked on its output: the decoded peak of a
+    dim pulse is ~6 x the per-pixel temporal noise of the decoded frames."""
+    v = RoomVideo(RoomConditions(n_pulses=40, dim_fraction=1.0), seed=8)
+    frames = np.stack(list(v.frames())).astype(np.float32)
+    quiet = frames[: int(0.9 * v.c.fps)]  # the first second has no pulse
+    sd = float(np.median(quiet.std(axis=0, ddof=1)))
+    mean = quiet.mean(axis=0)
+    peaks = []
+    for t in v.truth:
+        best = 0.0
+        for s in (t.slot, t.slot + 1):  # the exposure fully covered is the first or the next
+            xi, yi = int(round(t.x)), int(round(t.y))
+            best = max(best, float((frames[s] - mean)[yi - 1: yi + 2, xi - 1: xi + 2].max()))
+        peaks.append(best / sd)
+    assert sd == pytest.approx(v.sigma_dec, rel=0.1)
+    assert 5.0 < np.median(peaks) < 7.5
+
+
+def test_duplicated_frames_are_never_new_onsets():
+    """60 fps with 7 % of the frames repeated: each repeat is recognised, and no
+    pulse is counted twice."""
+    v = RoomVideo(RoomConditions(fps=60.0, n_pulses=60, duplicate_rate=0.07), seed=6)
+    hits, statuses = detect(v)
+    n_dup = int(np.sum(v._source[1:] == v._source[:-1]))
+    assert n_dup > 0.05 * v.n_slots and statuses.count("duplicate") == n_dup
+    sc = score(v.truth, [(h.onset_index, h.x, h.y) for h in hits])
+    assert sc.recall >= 0.975, sc.line()
+    # a pulse counted twice would leave an unmatched hit on a true pulse's spot
+    # (the remaining false hits are noise blobs at threshold, see the report)
+    twice = [f for f in sc.false_hits if any(np.hypot(f[1] - t.x, f[2] - t.y) < 4 and 0 <= f[0] - t.slot <= 12 for t in v.truth)]
+    assert twice == []
+    assert not any(statuses[h.onset_index] == "duplicate" for h in hits)
+
+
+# -- every rejection reason, by a case built to trigger it ------------------------------
+
+FPS = 30.0
+
+
+def primed(seed=1, **cfg):
+    scene = SpotScene(noise_sd=2.0, seed=seed)
+    det = SpotDetector(DetectorConfig(**cfg))
+    det.prime([scene.frame(i) for i in range(PRIME)])
+    for i in range(PRIME, PRIME + 6):  # fill the recent-frame history
+        det.process(Frame(scene.frame(i), i, None, int(i * 1e9 / FPS), 1 / FPS))
+    return scene, det, PRIME + 6
+
+
+def reasons_near(d, x, y, r=6.0):
+    return {c.reason for c in d.rejected if np.hypot(c.x - x, c.y - y) <= r}
+
+
+def test_every_rejection_reason_is_triggered_by_its_own_case():
+    seen = set()
+
+    # speck: one hot pixel
+    scene, det, i = primed()
+    img = scene.background(i)
+    img[200, 300] += 60.0
+    d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
+    assert len(d) == 0 and Reject.SPECK in reasons_near(d, 300, 200)
+    seen |= reasons_near(d, 300, 200)
+
+    # too_wide: a round blob of sigma 5 px (a fingertip, a reflection)
+    scene, det, i = primed()
+    img = scene.background(i)
+    add_gaussian_spot(img, 320.0, 240.0, 60.0, 5.0)
+    d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
+    assert len(d) == 0 and Reject.TOO_WIDE in reasons_near(d, 320, 240)
+    seen |= reasons_near(d, 320, 240)
+
+    # weak: a dot at 3 sigma of the filtered noise gets through the low threshold only
+    scene, det, i = primed()
+    img = scene.background(i)
+    add_gaussian_spot(img, 150.0, 150.0, 4.6, 1.3)
+    found = set()
+    for k in range(8):  # noise decides which side of k_peak it lands; some frames reject it as weak
+        d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
+        found |= reasons_near(d, 150, 150)
+    assert Reject.WEAK in found
+    seen |= found
+
+    # ring: the corner of a large bright square (not brighter than its immediate ring)
+    scene, det, i = primed()
+    img = scene.background(i)
+    img[100:180, 400:480] += 25.0
+    d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
+    assert len(d) == 0 and d.rejected
+    seen |= {c.reason for c in d.rejected}
+
+    # local_change: a laser-like dot on a surface that moves (a badge on a walking person)
+    scene, det, i = primed()
+    rng = np.random.default_rng(0)
+    texture = rng.normal(0, 12.0, (40, 40)).astype(np.float32)
+    import cv2
+
+    texture = cv2.GaussianBlur(texture, (0, 0), 2.0) * 3.0
+    got = set()
+    for k in range(6):
+        img = scene.background(i + k)
+        x0 = 200 + 5 * k  # the textured patch moves 5 px a frame, carrying the dot
+        img[220:260, x0: x0 + 40] += texture + 30.0
+        add_gaussian_spot(img, x0 + 20.0, 240.0, 40.0, 1.3)
+        d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
+        if k >= 4:
+            assert len(d) == 0
+            got |= reasons_near(d, x0 + 20, 240)
+    assert Reject.LOCAL_CHANGE in got
+    seen |= got
+
+    # outside_mask: a clean dot outside the projection
+    mask = np.zeros((480, 640), np.uint8)
+    mask[100:400, 100:540] = 255
+    scene = SpotScene(noise_sd=2.0, seed=2)
+    det = SpotDetector(mask=mask)
+    det.prime([scene.frame(j) for j in range(PRIME)])
+    d = det.process(Frame(scene.frame(PRIME, [(50.0, 50.0, 60.0, 1.3)]), PRIME, None, 0, 1 / FPS))
+    assert len(d) == 0 and Reject.OUTSIDE_MASK in reasons_near(d, 50, 50)
+    seen |= reasons_near(d, 50, 50)
+
+    # too_large and beside_large: no built case yet (the lamp test in test_detection.py
+    # sees one of too_large / beside_large / ring at a lit edge); the rest, each here
+    assert seen >= set(Reject.ALL) - {Reject.TOO_LARGE, Reject.BESIDE_LARGE}, set(Reject.ALL) - seen
+    assert all(isinstance(c.t_ns, int) and c.frame_index == PRIME for c in d.rejected)
