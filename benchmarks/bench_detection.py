@@ -1,6 +1,7 @@
 """Laser detection speed, Kalman step cost, and the 10-minute false-hit rate.
 
 Usage: python benchmarks/bench_detection.py [--frames 600] [--false-minutes 10] [--fps 30]
+       [--room-seeds 11,12] [--room-conditions plain,shooting,busy_room,upside_down]
 
 1. Per-frame ``SpotDetector.process`` time at 640x480 (median, p99) on
    pre-rendered frames (flicker, a walking blob, 0-3 spots per frame),
@@ -11,6 +12,9 @@ Usage: python benchmarks/bench_detection.py [--frames 600] [--false-minutes 10] 
 3. False hits in ``--false-minutes`` of shot-free frames at ``--fps`` with
    ambient drift, lamp flicker and a person-sized blob walking back and
    forth (goal: <= 1 per 10 minutes). 0 skips it.
+4. Recall, precision and median centre error on rendered 640x480 MJPG room
+   videos (``sensors.synthetic_room``) for seeds the tests do not use (they
+   use 1-9), per condition of issue 10's table (goal: >= 0.975, <= 0.5 px).
 """
 
 from __future__ import annotations
@@ -101,16 +105,39 @@ def bench_false_hits(minutes: float, fps: float) -> None:
         print(f"   frame {h.onset_index} at ({h.x:.1f}, {h.y:.1f}), {h.sigma_score:.1f} sigma")
 
 
+def bench_room(seeds, conditions) -> None:
+    from sensors.synthetic_room import RoomVideo, score
+
+    for cond in conditions:
+        for seed in seeds:
+            a = time.perf_counter()
+            v = RoomVideo(cond, seed)
+            frames = list(v.frames())
+            pipe = LaserPipeline()
+            pipe.detector.prime(frames[:15])
+            hits = []
+            for i, img in enumerate(frames):
+                hits += pipe.process(Frame(img, i, None, int(round(i * 1e9 / v.c.fps)), v.c.exposure_s))
+            hits += pipe.flush()
+            sc = score(v.truth, [(h.onset_index, h.x, h.y) for h in hits])
+            print(f"room {cond:12s} seed {seed}: {sc.line()}  ({len(frames)} frames at {v.c.fps:g} fps, "
+                  f"{time.perf_counter() - a:.0f} s)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--false-minutes", type=float, default=10.0)
+    ap.add_argument("--room-seeds", default="11,12", help="held-out seeds for the room videos ('' skips)")
+    ap.add_argument("--room-conditions", default="plain,shooting,busy_room,upside_down")
     args = ap.parse_args()
     bench_speed(args.frames, args.fps)
     bench_kalman()
     if args.false_minutes > 0:
         bench_false_hits(args.false_minutes, args.fps)
+    if args.room_seeds:
+        bench_room([int(v) for v in args.room_seeds.split(",")], args.room_conditions.split(","))
 
 
 if __name__ == "__main__":

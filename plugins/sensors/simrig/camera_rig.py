@@ -69,7 +69,7 @@ class RigStats:
 class CameraRig:
     def __init__(self, camera: CameraConfig, view: ViewGeometry, seed, t0_s: float,
                  latency_s: float, device_clock_offset_s: float = 1000.0,
-                 detector_config: dict | None = None, keep_images: bool = False, refine: bool = True,
+                 detector_config: dict | None = None, keep_images: bool = False, refine: bool = False,
                  calibration=None):
         root = np.random.SeedSequence(seed)
         clock_seed, render_seed, board_seed = root.spawn(3)  # the first two as before the board existed
@@ -78,6 +78,8 @@ class CameraRig:
         self.latency_s = latency_s
         self.camera = SyntheticCamera(camera, view, np.random.default_rng(render_seed))
         self.clock = FrameClock(camera, t0_s, np.random.default_rng(clock_seed))
+        # refine=False: hits at the pulse's rising edge, as a real rig reports them;
+        # refine=True smooths a pulse's frames back to its onset, so its hit waits for the pulse's end.
         if refine:
             # The pipeline imports its Kalman smoother (filterpy, scipy) on the first
             # multi-frame pulse; import it now so the camera thread never stalls on it.
