@@ -112,21 +112,24 @@ def reasons_near(d, x, y, r=6.0):
 def test_every_rejection_reason_is_triggered_by_its_own_case():
     seen = set()
 
-    # speck: one hot pixel
-    scene, det, i = primed()
-    img = scene.background(i)
-    img[200, 300] += 60.0
-    d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
-    assert len(d) == 0 and Reject.SPECK in reasons_near(d, 300, 200)
-    seen |= reasons_near(d, 300, 200)
+    def one_frame(draw, x, y):
+        scene, det, i = primed()
+        img = scene.background(i)
+        draw(img)
+        d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
+        assert len(d) == 0
+        return reasons_near(d, x, y)
 
+    def hot_pixel(img):
+        img[200, 300] += 60.0
+
+    got = one_frame(hot_pixel, 300, 200)  # speck: one hot pixel
+    assert Reject.SPECK in got
+    seen |= got
     # too_wide: a round blob of sigma 5 px (a fingertip, a reflection)
-    scene, det, i = primed()
-    img = scene.background(i)
-    add_gaussian_spot(img, 320.0, 240.0, 60.0, 5.0)
-    d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
-    assert len(d) == 0 and Reject.TOO_WIDE in reasons_near(d, 320, 240)
-    seen |= reasons_near(d, 320, 240)
+    got = one_frame(lambda img: add_gaussian_spot(img, 320.0, 240.0, 60.0, 5.0), 320, 240)
+    assert Reject.TOO_WIDE in got
+    seen |= got
 
     # weak: a dot at 3 sigma of the filtered noise gets through the low threshold only
     scene, det, i = primed()
