@@ -13,7 +13,9 @@ scheduler. Sensor events carry integer session-clock nanoseconds.
 
 from __future__ import annotations
 
+import collections
 import math
+import threading
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping, Sequence
@@ -234,6 +236,28 @@ class SensorEvent:
     t_device_ns: int | None = None
     t_arrival_ns: int | None = None
     topic: str | None = None
+
+
+class EventBuffer:
+    """Events a sensor's own thread produces and ``Sensor.poll`` hands over.
+
+    The thread pushes, the host's frame loop drains; one lock guards the
+    queue so no event is lost or handed over twice.
+    """
+
+    def __init__(self) -> None:
+        self._events: collections.deque[SensorEvent] = collections.deque()
+        self._lock = threading.Lock()
+
+    def push(self, *events: SensorEvent) -> None:
+        with self._lock:
+            self._events.extend(events)
+
+    def drain(self) -> list[SensorEvent]:
+        with self._lock:
+            out = list(self._events)
+            self._events.clear()
+        return out
 
 
 @dataclass

@@ -10,12 +10,11 @@ a real sensor in tests and headless demos.
 
 from __future__ import annotations
 
-import collections
 import threading
 import time
 from typing import Any
 
-from .api import Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
+from .api import EventBuffer, Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
 
 
 class ScriptedHitSensor(Sensor):
@@ -35,7 +34,7 @@ class ScriptedHitSensor(Sensor):
     def __init__(self) -> None:
         self._s: dict[str, Any] = {}
         self._ctx: SensorContext | None = None
-        self._events: collections.deque[SensorEvent] = collections.deque()
+        self._events = EventBuffer()
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -71,10 +70,7 @@ class ScriptedHitSensor(Sensor):
         if self._fail_pending:
             self._fail_pending = False
             raise RuntimeError("scripted driver error")
-        with self._lock:
-            out = list(self._events)
-            self._events.clear()
-        return out
+        return self._events.drain()
 
     def health(self) -> SensorHealth:
         ok = self._thread is not None and self._thread.is_alive()
@@ -99,8 +95,7 @@ class ScriptedHitSensor(Sensor):
 
     # -- the sensor thread ---------------------------------------------------
     def _emit(self, ev: SensorEvent) -> None:
-        with self._lock:
-            self._events.append(ev)
+        self._events.push(ev)
 
     def _run(self) -> None:
         ctx = self._ctx

@@ -24,14 +24,13 @@ trial for this sensor.
 
 from __future__ import annotations
 
-import collections
 import socket
 import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from motorlab.api import Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
+from motorlab.api import EventBuffer, Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
 from motorlab.errors import BadInput
 from motorlab.logging.schemas import lsl_topic
 from motorlab.lsl.clock import LslClockMap, import_pylsl
@@ -88,8 +87,7 @@ class LslInletSensor(Sensor):
         self._pylsl: Any = None
         self._map: LslClockMap | None = None
         self._streams: list[_Stream] = []
-        self._events: collections.deque[SensorEvent] = collections.deque()
-        self._lock = threading.Lock()
+        self._events = EventBuffer()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._reported_missing = False
@@ -116,10 +114,7 @@ class LslInletSensor(Sensor):
             self._thread = None
 
     def poll(self) -> list[SensorEvent]:
-        with self._lock:
-            out = list(self._events)
-            self._events.clear()
-        return out
+        return self._events.drain()
 
     def health(self) -> SensorHealth:
         lost = [s.name for s in self._streams if s.lost]
@@ -135,8 +130,7 @@ class LslInletSensor(Sensor):
         return self._ctx.clock.now_ns()
 
     def _health(self, status: str, message: str, **data: Any) -> None:
-        with self._lock:
-            self._events.append(SensorEvent("health", self._now_ns(), {"status": status, "message": message, **data}))
+        self._events.push(SensorEvent("health", self._now_ns(), {"status": status, "message": message, **data}))
 
     def _open(self, timeout_s: float) -> None:
         pylsl = self._pylsl
@@ -181,11 +175,10 @@ class LslInletSensor(Sensor):
             st.first_correction_s = st.correction_s
         self._map.offset_s = self._map.measure()
         drift = st.correction_s - st.first_correction_s
-        with self._lock:
-            self._events.append(SensorEvent("clock", self._now_ns(), {"stream": st.name, "source_id": st.source_id,
-                                                                      "time_correction_s": st.correction_s, "measured_correction_s": measured,
-                                                                      "same_host": st.same_host, "drift_s": drift,
-                                                                      "lsl_minus_session_s": self._map.offset_s}))
+        self._events.push(SensorEvent("clock", self._now_ns(), {"stream": st.name, "source_id": st.source_id,
+                                                                  "time_correction_s": st.correction_s, "measured_correction_s": measured,
+                                                                  "same_host": st.same_host, "drift_s": drift,
+                                                                  "lsl_minus_session_s": self._map.offset_s}))
         if abs(drift) > float(self._s["drift_limit_s"]) and not st.drifted:
             st.drifted = True
             self._health("drift", f"time correction of {st.name!r} moved {drift * 1e3:.3f} ms since the stream was opened "
@@ -212,8 +205,7 @@ class LslInletSensor(Sensor):
             data = {"lsl_timestamp": float(stamp), "values": list(values), "time_correction_s": st.correction_s}
             events.append(SensorEvent("sample", t_ns, data, t_arrival_ns=arrival, topic=st.topic))
         st.samples += len(events)
-        with self._lock:
-            self._events.extend(events)
+        self._events.push(*events)
 
     def _run(self) -> None:
         next_look = time.perf_counter() + float(self._s["resolve_timeout_s"])

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from motorlab.api import Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
+from motorlab.api import EventBuffer, Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
 from motorlab.errors import BadInput
 
 from . import __version__
@@ -53,8 +53,7 @@ class NIRCameraSensor(Sensor):
     def __init__(self) -> None:
         self._s: dict[str, Any] = {}
         self._ctx: SensorContext | None = None
-        self._events: collections.deque[SensorEvent] = collections.deque()
-        self._lock = threading.Lock()
+        self._events = EventBuffer()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._last_frame_ns: int | None = None
@@ -117,10 +116,7 @@ class NIRCameraSensor(Sensor):
             self._thread = None
 
     def poll(self) -> list[SensorEvent]:
-        with self._lock:
-            out = list(self._events)
-            self._events.clear()
-        return out
+        return self._events.drain()
 
     def health(self) -> SensorHealth:
         running = self._thread is not None and self._thread.is_alive()
@@ -140,8 +136,7 @@ class NIRCameraSensor(Sensor):
     # -- the capture thread ---------------------------------------------------------
 
     def _emit(self, ev: SensorEvent) -> None:
-        with self._lock:
-            self._events.append(ev)
+        self._events.push(ev)
 
     def _status(self, text: str, **data) -> None:
         now = self._ctx.clock.now_ns()
