@@ -1,7 +1,8 @@
 """`platform/` must stay a source root: `import platform` is the standard library.
 
-Lives in tests/core/, not tests/: a test module directly in tests/ would put
-tests/ on sys.path, where tests/sensors/ shadows the installed `sensors` package.
+Also: the plugin packages are the installed ones, not test folders of the
+same name (tests/__init__.py keeps tests/ itself off sys.path), so that
+`python -m pytest tests/core` alone imports the real `sensors`.
 """
 
 import subprocess
@@ -29,3 +30,14 @@ def test_import_platform_is_stdlib_inside_pytest():
 
     assert hasattr(platform, "python_version")
     assert not str(Path(platform.__file__).resolve()).startswith(str(ROOT / "platform"))
+
+
+def test_plugin_packages_are_not_shadowed_by_test_folders():
+    # tests/sensors and tests/deathstar must never stand in for the plugins
+    # (they did when tests/ was on sys.path: a namespace package without __file__).
+    import deathstar
+    import sensors
+
+    for mod, folder in ((sensors, "sensors"), (deathstar, "deathstar")):
+        assert mod.__file__ is not None, f"{mod.__name__} is a namespace package from {list(mod.__path__)}"
+        assert Path(mod.__file__).resolve() == (ROOT / "plugins" / folder / "__init__.py").resolve()
