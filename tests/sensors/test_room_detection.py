@@ -109,6 +109,12 @@ def reasons_near(d, x, y, r=6.0):
     return {c.reason for c in d.rejected if np.hypot(c.x - x, c.y - y) <= r}
 
 
+def bright_line(img, x0, x1, y, amplitude=40.0, sigma=1.3):
+    """A horizontal line of PSF ``sigma`` and peak ~``amplitude`` from x0 to x1 (dots every 0.5 px)."""
+    for x in np.arange(x0, x1, 0.5):
+        add_gaussian_spot(img, float(x), float(y), amplitude * 0.5 / (np.sqrt(2 * np.pi) * sigma), sigma)
+
+
 def test_every_rejection_reason_is_triggered_by_its_own_case():
     seen = set()
 
@@ -142,13 +148,29 @@ def test_every_rejection_reason_is_triggered_by_its_own_case():
     assert Reject.WEAK in found
     seen |= found
 
-    # ring: the corner of a large bright square (not brighter than its immediate ring)
-    scene, det, i = primed()
-    img = scene.background(i)
-    img[100:180, 400:480] += 25.0
-    d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
-    assert len(d) == 0 and d.rejected
-    seen |= {c.reason for c in d.rejected}
+    # ring: a dot 3 px from a small bright object (a lit screw head, a glint): the ring around
+    # it is not flat screen, so it is not taken for a laser spot (measured: 30 of 30 noise seeds)
+    def dot_by_glint(img):
+        add_gaussian_spot(img, 300.0, 200.0, 150.0, 1.3)
+        img[196:204, 303:311] += 60.0
+
+    got = one_frame(dot_by_glint, 300, 200)
+    assert got == {Reject.RING}, got
+    seen |= got
+
+    # too_large: a thin bright line 130 px long (a lit edge, a cable): longer than any spot or streak
+    got = one_frame(lambda img: bright_line(img, 200, 330, 240), 265, 240)
+    assert got == {Reject.TOO_LARGE}, got
+    seen |= got
+
+    # beside_large: a laser-like dot 10 px from that line, its own component but next to a large one
+    def dot_beside_line(img):
+        bright_line(img, 200, 330, 240)
+        add_gaussian_spot(img, 265.0, 250.0, 60.0, 1.3)
+
+    got = one_frame(dot_beside_line, 265, 250)
+    assert got == {Reject.BESIDE_LARGE}, got
+    seen |= got
 
     # local_change: a laser-like dot on a surface that moves (a badge on a walking person)
     scene, det, i = primed()
@@ -180,7 +202,5 @@ def test_every_rejection_reason_is_triggered_by_its_own_case():
     assert len(d) == 0 and Reject.OUTSIDE_MASK in reasons_near(d, 98.6, 250)
     seen |= reasons_near(d, 98.6, 250)
 
-    # too_large, beside_large and ring: no case of their own yet that triggers each one
-    # reliably (the lamp test in test_detection.py sees one of them at a lit edge)
-    assert seen >= set(Reject.ALL) - {Reject.TOO_LARGE, Reject.BESIDE_LARGE, Reject.RING}, set(Reject.ALL) - seen
+    assert seen >= set(Reject.ALL), set(Reject.ALL) - seen
     assert all(isinstance(c.t_ns, int) and c.frame_index == PRIME for c in d.rejected)
