@@ -59,9 +59,38 @@ def load(kind: str, name: str) -> Any:
             f"installed: {valid}"
         )
     try:
-        return eps[name].load()
+        obj = eps[name].load()
     except Exception as exc:  # a broken plugin must not look like our crash
         raise PluginError(
             f"{kind.replace('_', ' ')} plugin {name!r} ({eps[name].value}) failed to import: "
             f"{type(exc).__name__}: {exc}"
         ) from exc
+    problems = interface_problems(kind, obj)
+    if problems:
+        raise PluginError(f"{kind.replace('_', ' ')} plugin {name!r} ({eps[name].value}) does not provide the "
+                          f"{kind.replace('_', ' ')} interface: {'; '.join(problems)}")
+    return obj
+
+
+def interface_problems(kind: str, obj: Any) -> list[str]:
+    """What a loaded plugin object lacks of its kind's declared interface (motorlab.api), as at
+    registration in pluggy: checked when it is loaded, before any of it runs. The behaviour
+    behind the interface is ``motorlab.checks``' job."""
+    from . import api
+
+    if kind == "model_extension":
+        missing = api.missing_members(obj, api.ModelExtension)
+        return [f"missing {', '.join(missing)}"] if missing else []
+    base = {"target": api.Target, "sensor": api.Sensor}.get(kind)
+    if base is None:
+        return []
+    if not isinstance(obj, type):
+        return [f"{obj!r:.60} is not a class (a {kind} plugin is a subclass of motorlab.api.{base.__name__})"]
+    problems = [] if issubclass(obj, base) else [f"{obj.__qualname__} does not subclass motorlab.api.{base.__name__}"]
+    missing = api.missing_members(obj, base) + sorted(getattr(obj, "__abstractmethods__", ()))
+    if missing:
+        problems.append(f"missing {', '.join(dict.fromkeys(missing))}")
+    decl = getattr(obj, "parameters" if kind == "target" else "settings", ())
+    if not isinstance(decl, (tuple, list)) or not all(isinstance(p, api.Param) for p in decl):
+        problems.append(f"{'parameters' if kind == 'target' else 'settings'} must be a tuple of motorlab.api.Param")
+    return problems
