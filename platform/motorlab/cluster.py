@@ -52,13 +52,19 @@ def client_for(workers: int | None = None, scheduler: str | None = None, connect
         with client:
             yield client
         return
+    # Each worker process starts numba's thread pool with its share of the cores, not all of them.
+    env = {"NUMBA_NUM_THREADS": str(max((os.cpu_count() or 1) // workers, 1))}
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+                      silence_logs=logging.ERROR, env=env) as cluster, Client(cluster) as client:
         yield client
 
 
-def threads_per_worker(client: Any) -> int:
-    """Cores of this machine shared among the cluster's workers (numba threads per chunk)."""
+def threads_per_worker(client: Any) -> int | None:
+    """numba threads per chunk: on a local cluster, this machine's cores shared among its workers;
+    on an existing cluster (``--scheduler``) None: its workers' own NUMBA_NUM_THREADS (set it in the
+    workers' environment, e.g. dask-jobqueue's ``job_script_prologue``), since their cores are not ours to count."""
+    if getattr(client, "cluster", None) is None:
+        return None
     n = max(len(client.scheduler_info().get("workers", {})), 1)
     return max((os.cpu_count() or 1) // n, 1)
 

@@ -395,6 +395,17 @@ def _blocks_c(t_out, bps, deps, ramps, x0, prms, method, dt, out, ok, poly_trig,
         _block_c(t_out, bps[lo:hi], deps[lo:hi], ramps[lo:hi], x0[lo:hi], prms[lo:hi], method, dt, out[lo:hi], ok[lo:hi], poly_trig)
 
 
+def use_threads(n: int | None) -> int:
+    """Let this thread's parallel batch calls use at most ``n`` numba threads (None: leave as is);
+    returns the number in effect. A Dask worker's share of its machine's cores (motorlab.cluster):
+    the setting is per calling thread, and a worker runs its tasks in its own thread."""
+    if not HAVE_NUMBA:
+        return 1
+    if n:
+        _numba.set_num_threads(max(1, min(int(n), _numba.config.NUMBA_NUM_THREADS)))
+    return int(_numba.get_num_threads())
+
+
 # numba's default (workqueue) thread pool must not be entered from two threads at
 # once; the host, sensors and analysis may all simulate, so parallel calls queue here.
 _PARALLEL_LOCK = threading.Lock()

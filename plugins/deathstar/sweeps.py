@@ -23,7 +23,7 @@ import numpy as np
 
 from motorlab import cluster
 
-from . import dynamics
+from . import compiled, dynamics
 from .eom import plate_sums
 
 # Paper Fig. 11: engage 4, 3, 2. Plate 4 leaves at t = 0 (heard at -delay).
@@ -43,7 +43,9 @@ CHUNK_TRIALS = 4096
 _MIN_CHUNK = 4  # smaller batches take the integrator's serial path; keep every chunk on the lockstep path
 
 
-def _chunk_simulate(t: np.ndarray, params: dynamics.StarParams, method: str, dt: float | None, deps: np.ndarray) -> np.ndarray:
+def _chunk_simulate(t: np.ndarray, params: dynamics.StarParams, method: str, dt: float | None, deps: np.ndarray,
+                    numba_threads: int | None = None) -> np.ndarray:
+    compiled.use_threads(numba_threads)  # on a Dask worker: its share of the machine's cores
     sched = dynamics.PlateSchedule(deps, np.full(deps.shape[0], float(params.departure_time)))
     return dynamics.simulate(t, sched, params, method=method, dt=dt, on_diverge="nan")
 
@@ -57,7 +59,9 @@ def simulate_chunks(t: np.ndarray, deps: np.ndarray, params: dynamics.StarParams
     if len(edges) > 2 and edges[-1] - edges[-2] < _MIN_CHUNK:
         del edges[-2]  # fold a tiny last chunk into the one before
     parts = [deps[a:b] for a, b in zip(edges[:-1], edges[1:])]
-    return np.concatenate(cluster.map_ordered(client, _chunk_simulate, parts, t, params, method, dt), axis=0)
+    threads = cluster.threads_per_worker(client) if client is not None else None
+    return np.concatenate(cluster.map_ordered(client, _chunk_simulate, parts, t, params, method, dt, numba_threads=threads),
+                          axis=0)
 
 
 def com_angle_offset(departures: np.ndarray, t, m_plate: float = 1.0) -> np.ndarray:

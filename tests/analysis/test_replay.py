@@ -11,6 +11,7 @@ import json
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 
@@ -83,6 +84,56 @@ def test_a_tampered_hit_time_names_the_trial_and_frame(pilot_log, tmp_path, caps
     assert all(ln.endswith("reproduces") for ln in lines if ln != line)  # the other trial is untouched
 
 
+def _as_other_version(src: Path, dst: Path, change_hit=lambda h: h) -> tuple[str, str]:
+    """A copy of the log as another version would have written it: the session's software_version and
+    every trial's target_version changed (and ``change_hit`` applied to the /hits messages)."""
+    s = salvage(src)
+    old_sw, old_target = "0.0.1.dev-older", "0.0.1-older"
+    s.metadata = [dataclasses.replace(md, metadata={**md.metadata, "software_version": old_sw}) if md.name == "session" else md
+                  for md in s.metadata]
+    trial = {cid for cid, ch in s.channels.items() if ch.topic == "/trial"}
+    hits = {cid for cid, ch in s.channels.items() if ch.topic == "/hits"}
+
+    def change(m):
+        d = json.loads(m.data)
+        if m.channel_id in trial and d.get("event") == "prepare":
+            d["params"]["target_version"] = old_target
+        elif m.channel_id in hits:
+            d = change_hit(d)
+        else:
+            return m
+        return dataclasses.replace(m, data=json.dumps(d).encode())
+
+    s.messages = [change(m) for m in s.messages]
+    write_salvage(s, dst)
+    return old_sw, old_target
+
+
+def test_a_log_from_another_version_reports_both_versions(pilot_log, tmp_path, capsys):
+    from importlib.metadata import version
+
+    from deathstar.target import DeathStarTarget
+
+    old = tmp_path / "old-version.mcap"
+    old_sw, old_target = _as_other_version(pilot_log, old)
+    assert salvage(pilot_log).metadata_dict("session")["software_version"] != old_sw
+    result = replay_log(str(old))
+    assert result.version_differences == {"motorlab": (old_sw, version("motorlab")),
+                                          "target:deathstar": (old_target, str(DeathStarTarget.version))}
+    done = _platform(capsys, "replay", str(old), "--quiet")
+    assert done.returncode == 0, done.stdout + done.stderr  # the physics did not change: it still reproduces
+    assert (f"versions differ between the log and this installation (log -> installed): motorlab {old_sw} -> "
+            f"{version('motorlab')}, target:deathstar {old_target} -> {DeathStarTarget.version}") in done.stdout
+    # When it does not reproduce, the failure points at the version difference too.
+    victim = next(h for h in _messages(pilot_log, "/hits") if h["phase"] == "motion" and h["target_id"])
+    worse = tmp_path / "old-version-diverging.mcap"
+    _as_other_version(pilot_log, worse, lambda h: {**h, "t_trial": h["t_trial"] + 0.2} if h == victim else h)
+    done = _platform(capsys, "replay", str(worse), "--quiet")
+    assert done.returncode == 1
+    assert f"motorlab {old_sw} -> {version('motorlab')}" in done.stdout
+    assert "DIVERGES at frame" in done.stdout and "the log was written by another version" in done.stderr
+
+
 def test_logs_without_first_frame_s_replay_in_file_order(pilot_log, tmp_path):
     old = tmp_path / "old.mcap"
     _rewrite(pilot_log, old, lambda h: {k: v for k, v in h.items() if k != "first_frame_s"})
@@ -100,10 +151,50 @@ def test_not_a_log_is_bad_input(tmp_path, capsys):
     assert "junk.mcap" in done.stderr and "Traceback" not in done.stderr
 
 
-def test_extension_runs_the_corrected_model_on_the_same_hits(pilot_log, tmp_path, capsys):
-    import numpy as np
+def _batch_as_shown(logged: list[dict], params) -> np.ndarray:
+    """Independent truth for a trial's frames: the batch integrator from rest, each frame sampled with the
+    departures that frame itself logs (what the target knew when it was drawn), angles (frames, 2).
 
+    A late hit's plate leaves at the frame it was applied after (departure = that frame's time): that
+    frame was drawn before the departure was known, its angles interpolated across the whole integrator
+    step. Once the departure is known the step is split there, so a run with the trial's final departures
+    reports the integrated state at the split instead: a different (equally accurate) approximation, off by
+    the interpolation error, 1e-11..1e-10 rad on these trials and more where Coulomb friction's tanh makes the
+    motion stiff. Every other frame is the same number either way."""
     from deathstar import dynamics
+
+    t = np.array([f["t"] for f in logged])
+    out = np.empty((len(logged), 2))
+    known = [tuple(np.inf if d is None else d for d in f["state"]["departures"]) for f in logged]
+    for dep in set(known):
+        rows = [i for i, k in enumerate(known) if k == dep]
+        x = dynamics.simulate(t[rows], dynamics.PlateSchedule(np.array([dep]), np.zeros(1)), params, backend="numpy")[0]
+        out[rows] = x[:, [0, 2]]
+    return out
+
+
+def _pilot_params(key: str, **extra):
+    from deathstar import dynamics
+
+    b = 3.0 if "high-damping" in key else None  # protocols/pilot.yaml's one physics condition
+    return dynamics.StarParams(b1=b or dynamics.TABLE1["b1"], b2=b or dynamics.TABLE1["b2"], **extra)
+
+
+def test_replayed_frames_equal_the_batch_integrator_within_1e_9(pilot_log):
+    """Replay equals the log by construction (same target, same steps); this checks both against the
+    vectorised numpy integrator (deathstar.integrate's reference loop), a separate code path."""
+    result = replay_log(str(pilot_log), keep_states=True)
+    frames = _messages(pilot_log, "/target/state")
+    worst = 0.0
+    for r in result.trials:
+        logged = [f for f in frames if f["trial_index"] == r.index]
+        got = np.array([[s["theta1"], s["theta2"]] for s in r.states])
+        worst = max(worst, float(np.abs(got - _batch_as_shown(logged, _pilot_params(r.key))).max()))
+    assert worst <= TOLERANCE_RAD, worst
+    assert worst < 1e-12  # what it reaches: round-off only
+
+
+def test_extension_runs_the_corrected_model_on_the_same_hits(pilot_log, tmp_path, capsys):
     from deathstar.extension_file import save
 
     ext = save(tmp_path / "ext.json", "coulomb_friction", {"tau_c1": 0.4, "tau_c2": 0.3})
@@ -112,16 +203,11 @@ def test_extension_runs_the_corrected_model_on_the_same_hits(pilot_log, tmp_path
     frames = _messages(pilot_log, "/target/state")
     for r in result.trials:
         logged = [f for f in frames if f["trial_index"] == r.index]
-        # Independent truth: the batch integrator with the corrected parameters from the logged departures.
-        dep = np.array([np.inf if d is None else d for d in logged[-1]["state"]["departures"]])
-        t = np.array([f["t"] for f in logged])
-        params = dynamics.StarParams(b1=3.0 if "high-damping" in r.key else dynamics.TABLE1["b1"],
-                                     b2=3.0 if "high-damping" in r.key else dynamics.TABLE1["b2"], tau_c1=0.4, tau_c2=0.3)
-        want = dynamics.simulate(t, dynamics.PlateSchedule(dep[None], np.zeros(1)), params)[0]
+        # The corrected model's frames carry the same departures as the logged ones (same hits, same frames).
         got = np.array([[s["theta1"], s["theta2"]] for s in r.states])
-        # Round-off of two integrations of the same steps (the live one rewinds at departures) grows in a
-        # long trial of this chaotic system; 1e-6 rad is still 4 orders below what friction changes.
-        np.testing.assert_allclose(got, want[:, [0, 2]], rtol=0, atol=1e-6)
+        assert [s["departures"] for s in r.states] == [f["state"]["departures"] for f in logged]
+        want = _batch_as_shown(logged, _pilot_params(r.key, tau_c1=0.4, tau_c2=0.3))
+        np.testing.assert_allclose(got, want, rtol=0, atol=TOLERANCE_RAD)
         shown = np.array([[f["state"]["theta1"], f["state"]["theta2"]] for f in logged])
         assert r.max_angle_diff == np.abs(got - shown).max() > 1e-3  # friction changes the motion, and it is reported
     rc = cli.main(["replay", str(pilot_log), "--extension", str(ext), "--plot", str(tmp_path / "c.png"), "--quiet"])

@@ -63,3 +63,27 @@ def test_an_unreachable_scheduler_is_bad_input():
     with pytest.raises(BadInput, match="--scheduler tcp://127.0.0.1:1"):
         with cluster.client_for(scheduler="tcp://127.0.0.1:1", connect_timeout_s=1.0):
             pass
+
+
+def test_each_worker_gets_its_share_of_the_cores_for_numba(client, monkeypatch):
+    import os
+
+    from deathstar import compiled, sweeps
+
+    share = max((os.cpu_count() or 1) // 2, 1)
+    assert cluster.threads_per_worker(client) == share
+    pools = client.run(lambda: __import__("numba").config.NUMBA_NUM_THREADS)  # each worker's thread pool
+    assert sorted(pools.values()) == [share, share]
+    assert client.submit(compiled.use_threads, share, pure=False).result() == share
+    seen = []
+    real = cluster.map_ordered
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("numba_threads"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sweeps.cluster, "map_ordered", spy)
+    third = np.round(np.arange(0.40, 0.50, 0.01), 10)
+    on_dask = sweeps.fig11(third_shots=third, t_end=2.0, client=client, chunk=5)
+    assert seen == [share]  # simulate-sweep's chunks run with the worker's share
+    np.testing.assert_array_equal(on_dask.states, sweeps.fig11(third_shots=third, t_end=2.0).states)

@@ -46,17 +46,21 @@ def _runner(client, threads):
     return run
 
 
-_SHOWN = (("rank", "rank", "{}"), ("policy", "policy", "{}"), ("completion_mean_s", "mean s", "{:.3f}"),
-          ("completion_ci95_s", "±95%", "{:.3f}"), ("completion_p90_s", "p90 s", "{:.3f}"), ("miss_per_shot", "miss/shot", "{:.3f}"),
-          ("spin_over_rate", "spin-over", "{:.3f}"), ("timeout_rate", "time-out", "{:.3f}"), ("spread_theta1_rad", "spread θ1", "{:.3f}"))
+# Two-line headers and no outer border keep the table within 80 columns (27 rows of 9 columns):
+# the policy names (at most 13 characters) are never cut; the CSV has every column in full.
+_SHOWN = (("rank", "#", "{}"), ("policy", "policy", "{}"), ("completion_mean_s", "mean\ns", "{:.3f}"),
+          ("completion_ci95_s", "±95%\ns", "{:.3f}"), ("completion_p90_s", "p90\ns", "{:.3f}"),
+          ("miss_per_shot", "miss/\nshot", "{:.3f}"), ("spin_over_rate", "spin-\nover", "{:.3f}"),
+          ("timeout_rate", "time-\nout", "{:.3f}"), ("spread_theta1_rad", "spread\nθ1 rad", "{:.3f}"))
 
 
 def _terminal_table(df, title):
+    from rich import box
     from rich.table import Table
 
-    t = Table(title=title)
-    for _, head, _ in _SHOWN:
-        t.add_column(head, justify="right", no_wrap=True)
+    t = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1))
+    for col, head, _ in _SHOWN:
+        t.add_column(head, justify="left" if col == "policy" else "right", no_wrap=True)
     for row in df.to_dict("records"):
         t.add_row(*(fmt.format(row[col]) for col, _, fmt in _SHOWN))
     return t

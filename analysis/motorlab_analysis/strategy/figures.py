@@ -45,10 +45,13 @@ def plot_completion(res: StudyResult, path: str) -> None:
 
 
 def last_splits(hit_times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The last two split times of each trial (4th to 5th hit, 3rd to 4th hit), NaN when not all hit."""
+    """The last two split times of each trial (3rd to 4th hit, 4th to 5th hit), NaN when not all hit."""
     h = np.sort(hit_times, axis=1)
     ok = np.isfinite(h).all(axis=1)
-    return np.where(ok, h[:, 3] - h[:, 2], np.nan), np.where(ok, h[:, 4] - h[:, 3], np.nan)
+    s4, s5 = np.full(len(h), np.nan), np.full(len(h), np.nan)
+    # Only rows with five hits: inf - inf on the others would warn (and give NaN anyway).
+    s4[ok], s5[ok] = h[ok, 3] - h[ok, 2], h[ok, 4] - h[ok, 3]
+    return s4, s5
 
 
 def _binned_mean(x, y, v, xe, ye):

@@ -16,6 +16,8 @@ from typing import Callable, Sequence
 import numpy as np
 import pandas as pd
 
+from deathstar import compiled
+
 from . import policies
 from .engagement import DONE, SPIN_OVER, TIMEOUT, ChunkResult, engage
 from .scenario import Scenario
@@ -46,10 +48,7 @@ def tasks(policy_names: Sequence[str], shooters: int, seed: int, chunk: int = CH
 
 def run_task(sc: Scenario, task: Task, numba_threads: int | None = None) -> ChunkResult:
     """One chunk; the unit of work a Dask worker runs (``numba_threads``: its share of the cores)."""
-    if numba_threads:
-        import numba
-
-        numba.set_num_threads(min(int(numba_threads), numba.config.NUMBA_NUM_THREADS))
+    compiled.use_threads(numba_threads)
     rng = np.random.default_rng(np.random.SeedSequence([task.seed, task.policy_index, task.chunk]))
     return engage(sc, policies.parse(task.policy), task.n, rng)
 
