@@ -16,7 +16,8 @@ display:
 
 target:
   plugin: deathstar
-  params: {}
+  params:
+    initial_hinge_deg: 25.0   # held raised, released at the end of the activator delay (as in pilot.yaml)
 
 sensors:
   - plugin: nir_camera

@@ -15,7 +15,13 @@ display:
 
 target:
   plugin: deathstar
-  params: {}            # Table 1 of Brown (2016) unless a condition overrides it
+  params:               # Table 1 of Brown (2016) unless a condition overrides it
+    # The activator releases the star: it is held raised 25 deg to the right and
+    # let go at the end of the activator delay (trial time 0), as the real target's
+    # activator sets it swinging. Plates shot during the delay leave the held star,
+    # so a long delay lets the shooter take plate 4 before the star moves (as the
+    # paper's professionals do) and a short one makes the first shot at a swinging star.
+    initial_hinge_deg: 25.0
 
 sensors:
   - plugin: simulated_rig

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import io
 import re
+import textwrap
+from pathlib import Path
 
 import matplotlib
 import numpy as np
@@ -105,9 +107,10 @@ def deathstar_model(data: SessionData, session: str, trial_index: int, t: np.nda
     star0 = np.radians(float(row.get("params_target_params_initial_star_deg", 0.0) or 0.0))
     hinge0 = np.radians(float(row.get("params_target_params_initial_hinge_deg", 0.0) or 0.0))
     shots = _trial_rows(shot_table(data), session, trial_index)
-    hits = [(max(float(s.t_trial), 0.0), int(s.plate)) for s in shots.itertuples() if s.hit and np.isfinite(s.plate)]
+    hits = [(float(s.t_trial), int(s.plate)) for s in shots.itertuples() if s.hit and np.isfinite(s.plate)]
     if departures is None:
-        departures = dynamics.departure_times(hits, float(params.shot_to_departure_s), first_at_zero=False)
+        # a plate shot while the star was held (t < 0) leaves it before its release: at 0 at the latest
+        departures = np.maximum(dynamics.departure_times(hits, float(params.shot_to_departure_s), first_at_zero=False), 0.0)
     departures = np.asarray(departures, float)
     schedule = dynamics.PlateSchedule(departures[None, :], np.array([float(params.departure_time)]))
     x0 = np.array([star0, 0.0, np.pi / 2 + hinge0, 0.0])
@@ -133,24 +136,45 @@ def plot_angles(data: SessionData, session: str | None = None, trial_index: int 
                        f"it has: {', '.join(c for c in state.columns if c not in ('session', 'participant', 'part'))}")
     shots = shot_table(data)
     shots = _trial_rows(shots, session, trial_index)
-    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    fig = Figure(figsize=(8, 4.8), layout="constrained")
     ax = fig.subplots()
     t = state["t_trial"].to_numpy(float)
+    ts = shots["t_trial"].to_numpy(float)
+    early = float(ts.min()) if len(ts) and ts.min() < 0 else None
+    if early is not None:  # shots in the activator delay met the star held in its pose at 0
+        ax.axvspan(early, 0.0, color="0.92", label="activator delay: star held")
     for name, colour in zip(names, PLATE_COLOURS):
         y = state[name].to_numpy(float)
         ax.plot(t, y, color=colour, label=name)
-        ts = shots["t_trial"].to_numpy(float)
+        if early is not None and len(y):
+            ax.plot([early, t[0]], [y[0], y[0]], color=colour, lw=1)
         ax.plot(ts, np.interp(ts, t, y), "o", mfc="none", color=colour, ms=8, label=f"{name} shots")
     if model and len(t) and set(names) >= {"theta1", "theta2"}:
         x = deathstar_model(data, session, trial_index, t)
         if x is not None:
             for name, column, colour in (("theta1", 0, PLATE_COLOURS[0]), ("theta2", 2, PLATE_COLOURS[1])):
-                ax.plot(t, x[:, column], "--", color=colour, lw=1, label=f"{name} model")
-    ax.set_xlabel("trial time (s)")
+                ax.plot(t, x[:, column], "--", color=colour, lw=1, label=f"{name} model, no sensor latency")
+            ax.set_title(textwrap.fill(_latency_note(data, session, trial_index), 110), fontsize="small", color="0.25")
+    ax.set_xlabel("trial time (s; 0 = motion start)")
     ax.set_ylabel("angle (rad)")
-    ax.set_title(f"Target angles with shots: {_title(data, session, trial_index)}")
+    fig.suptitle(f"Target angles with shots: {_title(data, session, trial_index)}")
     ax.legend(loc="best", fontsize="small")
     return fig
+
+
+def _latency_note(data: SessionData, session: str, trial_index: int) -> str:
+    """Why the dashed model leads the run: its plates leave shot_to_departure_s after each shot,
+    the run's only once the sensor had reported the hit (``late_by_s`` on /hits)."""
+    hits = data.hits
+    rows = hits[(hits["session"] == session) & (hits["trial_index"] == trial_index)] if len(hits) else hits
+    late = pd.to_numeric(rows["late_by_s"], errors="coerce").dropna() if "late_by_s" in rows else pd.Series(dtype=float)
+    lat = pd.to_numeric(rows["latency_s"], errors="coerce").dropna() if "latency_s" in rows else pd.Series(dtype=float)
+    note = ("Why the dashed model leads the run: the model drops each plate shot_to_departure_s after its shot; "
+            "the run could drop it only once the sensor had reported the hit")
+    if len(lat):
+        note += f" (sensor latency: median {1e3 * lat.median():.0f} ms"
+        note += f"; departures late by {1e3 * late.mean():.0f} ms on average)" if len(late) else ")"
+    return note + "."
 
 
 def plot_plate_trajectories(data: SessionData, session: str | None = None, trial_index: int | None = None) -> Figure:
@@ -209,10 +233,13 @@ def plot_hit_offsets(data: SessionData, offsets: pd.DataFrame | None = None) -> 
     ax = fig.subplots()
     ax.add_patch(Circle((0, 0), 1.0, fill=False, color="k", lw=1.2, label="plate edge"))
     if len(offsets):
-        groups = offsets.groupby(offsets["condition"].fillna("(none)"), sort=True)
-        for n, (condition, g) in enumerate(groups):
+        labels, names, n_practice = practice_apart(offsets, "condition")
+        for n, name in enumerate(names):
+            g = offsets[labels == name]
+            colour = PLATE_COLOURS[n % len(PLATE_COLOURS)]
+            practice = n < n_practice  # hollow: practice, apart from the experimental conditions
             ax.scatter(g["dx_px"] / g["radius"], g["dy_px"] / g["radius"], s=25, alpha=0.8,
-                       color=PLATE_COLOURS[n % len(PLATE_COLOURS)], label=str(condition))
+                       facecolors="none" if practice else colour, edgecolors=colour, label=name)
     lim = max(1.5, float(np.nanmax(offsets["r_over_radius"])) * 1.1) if len(offsets) else 1.5
     ax.set_xlim(-lim, lim)
     ax.set_ylim(lim, -lim)  # projector y down
@@ -241,8 +268,7 @@ def plot_split_distributions(shots: pd.DataFrame, by: str = "condition") -> Figu
     if not len(usable):
         ax_first.text(0.5, 0.5, "no shots", ha="center", va="center", transform=ax_first.transAxes)
         return fig
-    names = sorted(str(k) for k in usable[by].fillna("(none)").unique())
-    group = usable[by].fillna("(none)").astype(str)
+    group, names, n_practice = practice_apart(usable, by)
     rng = np.random.default_rng(0)  # fixed jitter: the same log gives the same figure
     for ax, rows, title in ((ax_first, usable["shot"] == 1, "First shot (from the activator hit)"),
                             (ax_between, usable["shot"] > 1, "Splits between shots")):
@@ -250,15 +276,91 @@ def plot_split_distributions(shots: pd.DataFrame, by: str = "condition") -> Figu
         ax.boxplot(values, positions=range(1, len(names) + 1), widths=0.5, showfliers=False)
         for k, (name, v) in enumerate(zip(names, values), start=1):
             ax.scatter(k + rng.uniform(-0.15, 0.15, len(v)), v, s=14, alpha=0.7, label=name)
-        ax.set_xticks(range(1, len(names) + 1), names)
-        ax.set_xlabel(by)
+        if 0 < n_practice < len(names):
+            ax.axvline(n_practice + 0.5, color="0.5", ls=":", lw=1)  # practice | experiment
+        ax.set_xticks(range(1, len(names) + 1), [n.replace("practice: ", "practice:\n") for n in names])
+        ax.set_xlabel(by + (" (practice apart, left of the dotted line)" if 0 < n_practice < len(names) else ""))
         ax.set_ylabel("time (s)")
         ax.set_title(title)
     return fig
 
 
+def plot_star_at_first_shot(per_trial: pd.DataFrame) -> Figure:
+    """What the shooter faced at the first shot, per condition (practice apart, on the left):
+    the hinge's deflection from hanging and its rate (``star_state.star_at_shots`` rows).
+
+    Filled circles (label starting ``held``): the first shot came in the activator delay, at the
+    star held still; crosses (``swinging``): after its release. Groups sorted by activator delay."""
+    fig = Figure(figsize=(10, 4.5), layout="constrained")
+    ax_angle, ax_rate = fig.subplots(1, 2)
+    if per_trial.empty:
+        ax_angle.text(0.5, 0.5, "no shots", ha="center", va="center", transform=ax_angle.transAxes)
+        return fig
+    label, names, n_practice = practice_apart(per_trial, "condition")
+    delay = per_trial.groupby(label)["activator_delay_s"].mean()
+    names = names[:n_practice] + sorted(names[n_practice:], key=lambda n: (delay.get(n, np.nan), n))
+    rng = np.random.default_rng(0)
+    held = per_trial["first_shot_held"].fillna(False).astype(bool)
+    for ax, column, ylabel in ((ax_angle, "first_shot_hinge_deg", "hinge deflection at the first shot (deg)"),
+                               (ax_rate, "first_shot_hinge_rate_dps", "hinge rate at the first shot (deg/s)")):
+        x = label.map({n: k for k, n in enumerate(names, start=1)}).to_numpy(float) + rng.uniform(-0.12, 0.12, len(label))
+        y = per_trial[column].to_numpy(float)
+        ax.scatter(x[held.to_numpy()], y[held.to_numpy()], s=36, color="tab:blue", label="held still (shot in the activator delay)")
+        ax.scatter(x[~held.to_numpy()], y[~held.to_numpy()], s=36, marker="x", color="tab:red", label="swinging (shot after the release)")
+        if 0 < n_practice < len(names):
+            ax.axvline(n_practice + 0.5, color="0.5", ls=":", lw=1)
+        ax.axhline(0, color="0.85", lw=0.8)
+        ax.set_xticks(range(1, len(names) + 1), [f"{n.replace('practice: ', 'practice:' + chr(10))}\n{delay.get(n, np.nan):.1f} s delay" for n in names])
+        ax.set_ylabel(ylabel)
+        ax.set_xlim(0.5, len(names) + 0.5)
+    ax_angle.set_title("Where the star was (0 = hanging)")
+    ax_rate.set_title("How fast the hinge swung")
+    ax_angle.legend(loc="best", fontsize="small")
+    fig.suptitle("What the shooter faced at the first shot, by condition (practice left of the dotted line)")
+    return fig
+
+
+def practice_apart(rows: pd.DataFrame, by: str = "condition") -> tuple[pd.Series, list[str], int]:
+    """Group labels with practice trials apart: ``practice: <condition>`` for rows of practice
+    trials, the condition otherwise. Returns (label per row, names with the practice ones first,
+    number of practice names)."""
+    label = rows[by].fillna("(none)").astype(str)
+    if "practice" in rows.columns:
+        practice = rows["practice"].fillna(False).astype(bool)
+        label = label.where(~practice, "practice: " + label)
+    names = sorted(set(label))
+    first = [n for n in names if n.startswith("practice: ")]
+    return label, first + [n for n in names if n not in first], len(first)
+
+
 def save(fig: Figure, path) -> None:
     fig.savefig(path, dpi=110)
+
+
+FIGURES_ENV = "MOTORLAB_FIGURES"
+DEFAULT_FIGURES_DIR = "figures"  # under the current folder; gitignored
+
+
+def figures_dir(name: str) -> Path:
+    """Where a notebook saves its figures: ``$MOTORLAB_FIGURES`` if set, else
+    ``figures/<name>/`` in the current folder (created)."""
+    import os
+
+    folder = Path(os.environ.get(FIGURES_ENV) or Path(DEFAULT_FIGURES_DIR) / name)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadInput(f"{folder}: cannot create the figures folder ({exc.strerror}); set {FIGURES_ENV} to a writable folder") from None
+    return folder
+
+
+def save_into(folder: Path, name: str, fig: Figure | None) -> Path | None:
+    """Save ``fig`` as ``folder/<name>.png`` (nothing for None); returns the path written."""
+    if fig is None:
+        return None
+    path = Path(folder) / f"{name}.png"
+    save(fig, path)
+    return path
 
 
 def show(fig: Figure | None) -> None:

@@ -15,7 +15,9 @@ when the hit was applied (the trial loop applies a hit that arrived before
 the newest flip before stepping on, the others just after the step): it is
 applied after the last frame at or before that time, in file order. Logs
 without the field are replayed in file order (the trial loop writes a
-frame's state before that frame's later hits).
+frame's state before that frame's later hits). A hit of the activator
+delay (phase ``delay``: the target held at trial time 0) is applied before
+the first frame, as the trial loop applied it.
 
 Every number in the replayed state is compared with the logged one (angles,
 velocities, masses, departure times), and so is every number ``apply_hit``
@@ -126,7 +128,7 @@ def read_trials(s: Salvage) -> list[LoggedTrial]:
             continue  # a trial whose prepare was lost (torn start): nothing to replay it from
         if topic == "/target/state":
             trial.frames.append((float(data["t"]), data["state"]))
-        elif data.get("phase") == "motion":
+        elif data.get("phase") in ("delay", "motion"):  # delay hits act on the held target, before frame 0
             trial.shown_hits.append(data)
             element = data.get("target_id")
             if element is None or element == ACTIVATOR_ID:

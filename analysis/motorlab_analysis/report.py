@@ -11,6 +11,7 @@ from motorlab.errors import BadInput
 from . import figures
 from .export import export_parquet, session_tables
 from .loader import load_session
+from .star_state import by_condition, star_at_shots
 from .summary import aggregate, hit_offsets
 
 
@@ -40,6 +41,10 @@ def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool 
     csv("aggregates", tables["aggregates"])
     csv("aggregates_by_condition", aggregate(tables["trials"], by=("condition",)))
     csv("sessions", data.sessions)
+    faced = star_at_shots(data, tables["trials"], tables["shots"])
+    if not faced.empty:  # a Death Star log: what the shooter faced at the first shot, per condition
+        csv("star_at_first_shot", faced)
+        csv("star_at_first_shot_by_condition", by_condition(faced))
 
     def png(name: str, fig) -> None:
         path = out / f"{name}.png"
@@ -61,6 +66,8 @@ def write_report(logs: Iterable[str | Path], out_dir: str | Path, parquet: bool 
     if not data.shapes.empty:
         png("hit_offsets", figures.plot_hit_offsets(data, hit_offsets(data, tables["shots"])))
     png("splits_by_condition", figures.plot_split_distributions(tables["shots"]))
+    if not faced.empty:
+        png("star_at_first_shot", figures.plot_star_at_first_shot(faced))
     if parquet:
         written += export_parquet(tables, out / "parquet")
     return written

@@ -4,8 +4,10 @@ Definitions (shooting-sport conventions, as in the paper's Section 4):
 
 - the *activator* is the element whose hit starts the trial; its time is the
   ``activator_hit`` event's ``t_ns`` (the hit's own time);
-- a *shot* is every resolved hit of the motion phase, on a plate or a miss;
-  shots at the activator before it fell are counted as ``activator_misses``;
+- a *shot* is every resolved hit after the activator hit, on a plate or a
+  miss: in the activator delay (phase ``delay``: the target held still, hits
+  count, trial times negative) and in the motion phase; shots at the
+  activator before it fell are counted as ``activator_misses``;
 - a shot's *split* is the time since the previous shot, and for the first
   shot the time since the activator hit;
 - *total time* runs from the activator hit to the last shot, so it is the
@@ -130,9 +132,12 @@ def _has_phase(hits: list[dict]) -> bool:
     return any(isinstance(h.get("phase"), str) for h in hits)
 
 
+SHOT_PHASES = ("delay", "motion")  # after the activator hit; "delay" hits act on the held target
+
+
 def _motion_shots(a: Attempt) -> list[dict]:
     if _has_phase(a.hits):
-        return [h for h in a.hits if h.get("phase") == "motion"]
+        return [h for h in a.hits if h.get("phase") in SHOT_PHASES]
     # Logs without a phase field: shots are what came after the activator fell.
     t_act = a.time_of("activator_hit")
     return [h for h in a.hits if h.get("target_id") != "activator" and (t_act is None or h["t_ns"] > t_act)]
@@ -173,7 +178,7 @@ SHOT_COLUMNS = TRIAL_KEYS + ["shot", "t_ns", "t_trial", "target_id", "plate", "h
 
 
 def shot_table(data: SessionData) -> pd.DataFrame:
-    """One row per shot of the motion phase, with its plate, split and time since the activator."""
+    """One row per shot after the activator hit (delay and motion), with its plate, split and time since the activator."""
     rows = [r for a in attempts(data) for r in _shot_rows(a)]
     return pd.DataFrame(rows, columns=SHOT_COLUMNS)
 

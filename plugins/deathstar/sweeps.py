@@ -174,6 +174,16 @@ def _plt():
 def plot_fig11(res: Fig11Result, path: str, n_traces: int = 5) -> None:
     """Left: theta1(t) for five third shots 0.01 s apart ending just past the first
     bifurcation (as in the paper, the last two spin over); right: outcome vs third-shot time."""
+    _save(fig11_figure(res, n_traces), path)
+
+
+def _save(fig, path: str) -> None:
+    fig.savefig(path, dpi=120)
+    _plt().close(fig)
+
+
+def fig11_figure(res: Fig11Result, n_traces: int = 5):
+    """The figure of :func:`plot_fig11` (pyplot Figure; the caller closes it)."""
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5), gridspec_kw={"width_ratios": [3, 2]})
     b = res.bifurcation_s
@@ -187,11 +197,13 @@ def plot_fig11(res: Fig11Result, path: str, n_traces: int = 5) -> None:
     ax1.set_xlabel("t (s) since plate 4 left")
     ax1.set_ylabel("theta1 (rad)")
     ax1.set_title("Engage 4, 3, 2: third shot stepped by 0.01 s")
-    ax1.legend(fontsize=7, loc="best")
+    ax1.legend(fontsize=7, loc="best", title_fontsize=7,
+               title="one colour per third-shot time;\nsolid: spins over the top, dashed: falls back")
     ax1.grid(alpha=0.3)
     over = res.turns_over_top > 0
-    ax2.plot(res.third_shot_s, res.peak_theta1, "k.-", lw=0.8, ms=3)
-    ax2.scatter(res.third_shot_s[over], res.peak_theta1[over], c="tab:red", s=14, zorder=3, label="spins over the top")
+    ax2.plot(res.third_shot_s, res.peak_theta1, "k.-", lw=0.8, ms=3, label="one dot per third-shot time; black: falls back")
+    ax2.scatter(res.third_shot_s[over], res.peak_theta1[over], c="tab:red", s=14, zorder=3,
+                label="spins over the top (red): the plates' mass centre\npasses above the axle after the last departure")
     if b is not None:
         ax2.axvline(b, color="tab:red", ls=":", label=f"first bifurcation ~{b:.3f} s")
     ax2.set_xlabel("third shot heard (s)")
@@ -199,23 +211,55 @@ def plot_fig11(res: Fig11Result, path: str, n_traces: int = 5) -> None:
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
+
+
+def _outcome_classes(turns: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Passes over the top -> class index 0.. with a label each (the top class is "k or more")."""
+    top = int(max(1, min(3, np.nanmax(turns) if np.isfinite(turns).any() else 1)))
+    labels = ["falls back (never over the top)"] + [f"{k} pass{'es' if k > 1 else ''} over the top" for k in range(1, top + 1)]
+    if np.nanmax(turns) > top:
+        labels[-1] = f"{top} or more passes over the top"
+    return np.clip(turns, 0, top), labels
 
 
 def plot_map(m: dict[str, np.ndarray], path: str, measure: str = "turns_over_top") -> None:
+    """The outcome over (second, third) shot times (:func:`map_figure`) saved to ``path``."""
+    _save(map_figure(m, measure), path)
+
+
+def map_figure(m: dict[str, np.ndarray], measure: str = "turns_over_top"):
+    """The outcome over (second, third) shot times. ``turns_over_top``: one colour per outcome
+    (a categorical key); ``peak_theta1``: a colour bar in rad. Cells with the third shot not after
+    the second are an impossible order, never simulated: hatched grey and named in the key."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.patches import Patch
+
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 5.5))
-    z = m[measure].astype(float)
-    if measure == "turns_over_top":
-        z = np.where(z < 0, np.nan, z)
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
     s, t = m["second"], m["third"]
-    im = ax.pcolormesh(s, t, z, shading="nearest", cmap="viridis" if measure == "peak_theta1" else "magma")
-    cb = fig.colorbar(im, ax=ax)
-    cb.set_label("peak |theta1| (rad)" if measure == "peak_theta1" else "passes over the top after the last departure")
+    impossible = m["turns_over_top"] < 0
+    ax.pcolormesh(s, t, np.where(impossible, 1.0, np.nan), shading="nearest", cmap=ListedColormap(["0.85"]))
+    if len(s) > 1 and len(t) > 1:  # hatch the triangle below the diagonal (a QuadMesh cannot hatch)
+        lo, hi = min(s[0], t[0]), max(s[-1], t[-1])
+        ax.fill_between([lo - 1, hi + 1], [lo - 1, lo - 1], [lo - 1, hi + 1], facecolor="none", hatch="//",
+                        edgecolor="0.6", lw=0)
+        ax.set_xlim(s[0] - (s[1] - s[0]) / 2, s[-1] + (s[1] - s[0]) / 2)
+        ax.set_ylim(t[0] - (t[1] - t[0]) / 2, t[-1] + (t[1] - t[0]) / 2)
+    handles = [Patch(facecolor="0.85", hatch="//", label="impossible: third shot not after the second (not simulated)")]
+    if measure == "turns_over_top":
+        classes, labels = _outcome_classes(np.where(impossible, np.nan, m["turns_over_top"].astype(float)))
+        colours = ["#2c7bb6", "#d7191c", "#fdae61", "#7b3294"][: len(labels)]
+        ax.pcolormesh(s, t, classes, shading="nearest", cmap=ListedColormap(colours),
+                      norm=BoundaryNorm(np.arange(len(labels) + 1) - 0.5, len(labels)))
+        handles = [Patch(facecolor=c, label=lab) for c, lab in zip(colours, labels)] + handles
+        ax.legend(handles=handles, loc="lower right", fontsize=8, title="after the last departure", title_fontsize=8)
+    else:
+        im = ax.pcolormesh(s, t, np.where(impossible, np.nan, m[measure]), shading="nearest", cmap="viridis")
+        fig.colorbar(im, ax=ax).set_label("peak |theta1| after the last departure (rad)")
+        ax.legend(handles=handles, loc="lower right", fontsize=8)
     ax.set_xlabel("second shot (plate 3) heard (s)")
     ax.set_ylabel("third shot (plate 2) heard (s)")
-    ax.set_title("Death Star outcome over shot times (engage 4, 3, 2)")
+    ax.set_title("Death Star outcome over shot times (engage 4, 3, 2; plate 4 leaves at 0)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig

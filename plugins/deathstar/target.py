@@ -7,9 +7,12 @@ Geometry: world metres (hinge pivot at the origin, y up) map to projector
 pixels by ``px = origin + px_per_m * (x, -y)``. Drawing: :mod:`deathstar.render`.
 
 Trial time (from the host): 0 is the start of motion, i.e. the activator hit
-plus the activator delay. Before motion the star hangs still; the
-``activator`` element is hittable only then. A hit on a plate at time t_hit
-makes that plate leave the star at ``t_hit + shot_to_departure_s``: in a
+plus the activator delay. Before motion the star is held still (hanging, or
+raised by ``initial_hinge_deg`` and released at 0); the ``activator``
+element is hittable only until the host registers its hit. A hit on a plate
+at time t_hit makes that plate leave the star at ``t_hit +
+shot_to_departure_s`` (at 0 if that is earlier: a plate shot during the
+activator delay leaves the held star, which is released without it): in a
 laser simulator the camera sees the hit ~0.1 s late, which is about the
 physical shot-to-departure delay, so the departure is usually still in the
 future when the hit arrives. When it is not (a slow camera, a long queue),
@@ -196,7 +199,9 @@ class DeathStarTarget(Target):
             return None
         t = float(t)
         self.hit_times[plate] = t
-        wanted = max(t, 0.0) + float(self.p["shot_to_departure_s"])
+        # A plate shot while the star is still held (t < 0, the activator delay) leaves the
+        # held star; a star that cannot move before 0 sees any departure <= 0 as one at 0.
+        wanted = max(t + float(self.p["shot_to_departure_s"]), 0.0)
         applied = self.live.schedule_departure(plate, wanted)
         late_by = max(applied - wanted, 0.0)
         if late_by > 1e-12:

@@ -28,7 +28,7 @@ FRAME_HZ = 60
 
 @dataclass
 class Shot:
-    t_trial: float  # trial seconds (0 = motion start)
+    t_trial: float  # trial seconds (0 = motion start; negative: in the activator delay, logged as phase "delay")
     plate: int | None  # 1..5, or None for a miss
     dx: float = 0.0  # hit offset from the plate centre, px
     dy: float = 0.0
@@ -167,11 +167,11 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
     params_ = dynamics.StarParams(b1=trial.b1)
     t_state = np.arange(0.0, trial.duration_s, 1.0 / STATE_HZ)
     t_frames = np.arange(0.0, trial.duration_s, 1.0 / FRAME_HZ)
-    t_shots = np.array([s.t_trial for s in trial.shots])
+    t_shots = np.maximum([s.t_trial for s in trial.shots], 0.0)  # a delay shot (t < 0) meets the held star
     grid = np.unique(np.concatenate([t_state, t_frames, t_shots]))
     x = dynamics.simulate_events(hits, grid, params_)
     at = {float(t): x[i] for i, t in enumerate(grid)}
-    departure = {p: t + float(params_.shot_to_departure_s) for t, p in hits}
+    departure = {p: max(t + float(params_.shot_to_departure_s), 0.0) for t, p in hits}
 
     def masses(t: float) -> list[float]:
         return [0.0 if (i in departure and t >= departure[i]) else float(params_.m_plate) for i in range(1, 6)]
@@ -204,7 +204,7 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
                                    "trial_index": trial.index}, trial.t_motion_s + v)
         else:
             shot = trial.shots[v]
-            s = at[shot.t_trial]
+            s = at[max(shot.t_trial, 0.0)]
             px, py = plate_pixels(np.array([s[0]]), np.array([s[2]]))
             target = 4 if shot.plate is None else shot.plate
             cx, cy = float(px[0, target - 1]), float(py[0, target - 1])
@@ -214,9 +214,10 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
                 hx, hy, tid = cx + shot.dx, cy + shot.dy, f"plate{shot.plate}"
                 dist = float(np.hypot(shot.dx, shot.dy)) - PLATE_RADIUS_PX
             t_ns = int(round((trial.t_motion_s + shot.t_trial) * NS))
-            put("/hits", {"trial_index": trial.index, "phase": "motion", "t_ns": t_ns, "t_trial": shot.t_trial,
-                          "x": hx, "y": hy, "target_id": tid, "miss_distance_px": dist,
-                          "nearest_id": f"plate{target}", "sensor": "simulated_rig", "latency_s": 0.012},
+            applied = {"departure_s": departure[shot.plate], "late_by_s": 0.0} if shot.plate is not None else {}
+            put("/hits", {"trial_index": trial.index, "phase": "delay" if shot.t_trial < 0 else "motion", "t_ns": t_ns,
+                          "t_trial": shot.t_trial, "x": hx, "y": hy, "target_id": tid, "miss_distance_px": dist,
+                          "nearest_id": f"plate{target}", "sensor": "simulated_rig", "latency_s": 0.012, **applied},
                 t_ns / NS + 0.012)
     if trial.incomplete:
         return

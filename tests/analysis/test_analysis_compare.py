@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from motorlab_analysis.compare import MIN_PARTICIPANTS, condition_differences
+from motorlab_analysis.compare import MIN_MIXED, MIN_PARTICIPANTS, condition_differences
 
 
 def synthetic(n_participants: int, effect: float, trials: int = 8, seed: int = 1) -> pd.DataFrame:
@@ -19,11 +19,25 @@ def synthetic(n_participants: int, effect: float, trials: int = 8, seed: int = 1
     return pd.DataFrame(rows)
 
 
-def test_many_participants_give_a_t_interval_that_covers_the_true_effect():
+def test_many_participants_get_a_mixed_model_whose_interval_covers_the_true_effect_at_its_rate():
+    covered, ds = 0, []
+    for seed in range(60):
+        d = condition_differences(synthetic(12, 0.3, seed=seed), "motion_time_s").iloc[0]
+        assert (d["a"], d["b"], d["n_participants"], d["n_trials"]) == ("fast", "slow", 12, 192)
+        assert "mixed model" in d["basis"]
+        covered += d["ci_low"] <= -0.3 <= d["ci_high"]
+        ds.append(d["d"])
+    # ~95 % of 60 intervals: 57 expected; below 51 (binomial p < 0.005) the interval is too narrow
+    assert 51 <= covered <= 60
+    # d = effect / SD of one trial: -0.3 / sqrt(0.5^2 + 0.2^2) = -0.557
+    assert np.mean(ds) == pytest.approx(-0.3 / np.hypot(0.5, 0.2), abs=0.12)
+
+
+def test_three_to_four_participants_give_a_t_interval_over_participants():
     covered = 0
     for seed in range(40):
-        d = condition_differences(synthetic(12, 0.3, seed=seed), "motion_time_s").iloc[0]
-        assert (d["a"], d["b"], d["n_participants"]) == ("fast", "slow", 12) and "participants" in d["basis"]
+        d = condition_differences(synthetic(MIN_MIXED - 1, 0.3, seed=seed), "motion_time_s").iloc[0]
+        assert "t interval, 3 df" in d["basis"] and np.isnan(d["d"])
         covered += d["ci_low"] <= -0.3 <= d["ci_high"]
     assert 34 <= covered <= 40  # ~95 % of 40 intervals
 

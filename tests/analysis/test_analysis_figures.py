@@ -65,12 +65,19 @@ def test_plate_trajectories_plot_the_shapes_and_the_hit_locations(data, scripted
     assert len(misses) == sum(s.plate is None for s in trial.shots)
 
 
+def _group(trial) -> str:
+    """The figures' group of a trial: practice apart from the experimental conditions."""
+    return f"practice: {trial.condition}" if trial.practice else trial.condition
+
+
 def test_hit_offset_figure_plots_offsets_in_plate_radii(data, scripted):
     _, truth = scripted
     ax = figures.plot_hit_offsets(data).axes[0]
-    for condition in {t.condition for t in truth.trials}:
-        shots = [s for t in truth.trials if t.condition == condition for s in t.shots if s.plate is not None]
-        got = _collection(ax, condition)
+    for group in {_group(t) for t in truth.trials}:
+        shots = [s for t in truth.trials if _group(t) == group for s in t.shots if s.plate is not None]
+        got = _collection(ax, group)
+        coll = next(c for c in ax.collections if c.get_label() == group)
+        assert (coll.get_facecolor().size == 0 or coll.get_facecolor()[0][3] == 0) == group.startswith("practice")
         inside = got[np.hypot(got[:, 0], got[:, 1]) < 1.0]  # misses plot outside the unit circle
         np.testing.assert_allclose(inside, [[s.dx / PLATE_RADIUS_PX, s.dy / PLATE_RADIUS_PX] for s in shots], atol=0.005)
 
@@ -78,11 +85,15 @@ def test_hit_offset_figure_plots_offsets_in_plate_radii(data, scripted):
 def test_split_figure_plots_first_shots_and_splits_by_condition(data, scripted):
     _, truth = scripted
     first_ax, between_ax = figures.plot_split_distributions(shot_table(data)).axes
-    names = sorted({t.condition for t in truth.trials})
+    practice = sorted({_group(t) for t in truth.trials if t.practice})
+    names = practice + sorted({_group(t) for t in truth.trials if not t.practice})  # practice first, apart
+    assert practice == ["practice: baseline"]
     for ax in (first_ax, between_ax):
-        assert [tick.get_text() for tick in ax.get_xticklabels()] == names
+        assert [tick.get_text().replace("\n", " ") for tick in ax.get_xticklabels()] == names
+        assert "practice apart" in ax.get_xlabel()
+        assert [ln.get_xdata()[0] for ln in ax.lines if ln.get_linestyle() == ":"] == [1.5]  # the divider
     for k, condition in enumerate(names, start=1):
-        times = [[t.activator_delay_s + s.t_trial for s in t.shots] for t in truth.trials if t.condition == condition]
+        times = [[t.activator_delay_s + s.t_trial for s in t.shots] for t in truth.trials if _group(t) == condition]
         first = _collection(first_ax, condition)
         np.testing.assert_allclose(first[:, 1], [ts[0] for ts in times], atol=1e-8)
         between = _collection(between_ax, condition)
@@ -108,5 +119,8 @@ def test_model_overlay_is_the_eom_for_the_logged_parameters(data, scripted):
     departures = dynamics.departure_times(hits, 0.1)  # how the fixture made its motion
     x = figures.deathstar_model(data, data.sessions["session"][0], trial.index, t, departures=departures)
     np.testing.assert_allclose(x[:, 0], logged, atol=1e-6)
-    _, model = _line(ax, "theta1 model")
+    _, model = _line(ax, "theta1 model, no sensor latency")
     assert np.max(np.abs(model - logged)) > 1e-3  # the fixture drops plate 4 at t = 0, the model at its hit + 0.1 s
+    # the figure says why the model leads the run, with the logged sensor latency
+    note = ax.get_title().replace("\n", " ")
+    assert "model leads the run" in note and "sensor" in note and "latency: median 12 ms" in note

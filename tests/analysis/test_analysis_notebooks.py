@@ -23,6 +23,7 @@ def test_notebook_is_py_percent_with_markdown_and_code(name):
 
 def _run(name: str, env_var: str, value: str, cwd: Path) -> str:
     env = {**os.environ, env_var: value, "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
+    env.pop("MOTORLAB_FIGURES", None)  # the documented default folder, under cwd
     done = subprocess.run([sys.executable, str(NOTEBOOKS / name)], env=env, cwd=cwd, capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -36,6 +37,18 @@ def test_compare_conditions_runs_to_the_end(two_sessions, tmp_path):
     assert "participants: P01, P02" in out
     # two participants: a trial-level estimate, told that two are too few for an inference about people
     assert "estimate" in out and "ci_low" in out and "too few participants" in out
+    assert "motion_time_s" in out and "departure_time_s" in out and "WARNING: fewer than 3 participants" in out
+    saved = sorted(p.name for p in (tmp_path / "figures" / "compare_conditions").glob("*.png"))
+    assert saved == ["hit_offsets.png", "splits_by_condition.png", "star_at_first_shot.png"], saved
+
+
+def test_notebook_figures_go_where_the_user_says(two_sessions, tmp_path):
+    folder, _ = two_sessions
+    env = {**os.environ, "MOTORLAB_LOGS": str(folder), "MOTORLAB_FIGURES": str(tmp_path / "mine"), "MPLBACKEND": "Agg"}
+    done = subprocess.run([sys.executable, str(NOTEBOOKS / "compare_conditions.py")], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert len(list((tmp_path / "mine").glob("*.png"))) == 3 and not (tmp_path / "figures").exists()
 
 
 def test_first_look_in_a_jupyter_kernel_on_the_newest_log_under_runs(scripted, tmp_path, monkeypatch):
@@ -51,6 +64,7 @@ def test_first_look_in_a_jupyter_kernel_on_the_newest_log_under_runs(scripted, t
     (runs / "P01.mcap").write_bytes(path.read_bytes())
     monkeypatch.delenv("MOTORLAB_LOG", raising=False)
     monkeypatch.delenv("MPLBACKEND", raising=False)
+    monkeypatch.delenv("MOTORLAB_FIGURES", raising=False)
     nb = jupytext.read(NOTEBOOKS / "first_look.py")
     client = nbclient.NotebookClient(nb, timeout=120, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
@@ -65,3 +79,5 @@ def test_first_look_in_a_jupyter_kernel_on_the_newest_log_under_runs(scripted, t
     assert dropped > 0 and f"frames: {len(truth.logged['/render/frames'])}, dropped: {dropped}," in text
     assert sum("image/png" in o.get("data", {}) for o in outputs) == 3  # angles, plate paths, hit offsets
     assert "first look done" in text
+    saved = sorted(p.name for p in (tmp_path / "figures" / "first_look").glob("*.png"))
+    assert saved == ["angles.png", "hit_offsets.png", "plates.png"], saved

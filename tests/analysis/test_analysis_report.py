@@ -27,7 +27,13 @@ def test_report_writes_trials_aggregates_figures_and_parquet(two_sessions, tmp_p
     assert agg["n_trials"].sum() == n_trials
     assert set(agg["participant"]) == {"P01", "P02"}
     pngs = sorted(p.name for p in out.glob("*.png"))
-    assert "hit_offsets.png" in pngs and "splits_by_condition.png" in pngs
+    assert "hit_offsets.png" in pngs and "splits_by_condition.png" in pngs and "star_at_first_shot.png" in pngs
+    faced = pd.read_csv(out / "star_at_first_shot.csv")
+    assert len(faced) == n_trials and faced["first_shot_t"].tolist() == pytest.approx(
+        [t.shots[0].t_trial for _, truth in sessions for t in truth.trials])
+    per_condition = pd.read_csv(out / "star_at_first_shot_by_condition.csv")
+    assert per_condition["practice"].tolist()[-1] and not per_condition["practice"].tolist()[0]  # practice apart
+    assert per_condition["n_trials"].sum() == n_trials
     assert sum(p.startswith("angles_") for p in pngs) == 2  # one trial figure per session
     for p in out.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

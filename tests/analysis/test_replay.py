@@ -151,8 +151,9 @@ def test_not_a_log_is_bad_input(tmp_path, capsys):
     assert "junk.mcap" in done.stderr and "Traceback" not in done.stderr
 
 
-def _batch_as_shown(logged: list[dict], params) -> np.ndarray:
-    """Independent truth for a trial's frames: the batch integrator from rest, each frame sampled with the
+def _batch_as_shown(logged: list[dict], params, x0=None) -> np.ndarray:
+    """Independent truth for a trial's frames: the batch integrator from ``x0`` (the trial's start pose;
+    None: hanging at rest), each frame sampled with the
     departures that frame itself logs (what the target knew when it was drawn), angles (frames, 2).
 
     A late hit's plate leaves at the frame it was applied after (departure = that frame's time): that
@@ -168,9 +169,16 @@ def _batch_as_shown(logged: list[dict], params) -> np.ndarray:
     known = [tuple(np.inf if d is None else d for d in f["state"]["departures"]) for f in logged]
     for dep in set(known):
         rows = [i for i, k in enumerate(known) if k == dep]
-        x = dynamics.simulate(t[rows], dynamics.PlateSchedule(np.array([dep]), np.zeros(1)), params, backend="numpy")[0]
+        x = dynamics.simulate(t[rows], dynamics.PlateSchedule(np.array([dep]), np.zeros(1)), params, x0=x0, backend="numpy")[0]
         out[rows] = x[:, [0, 2]]
     return out
+
+
+def _start_pose(log, trial_index: int) -> np.ndarray:
+    """The trial's start pose from its logged parameters (protocols/pilot.yaml holds the star raised)."""
+    p = next(m["params"]["target_params"] for m in _messages(log, "/trial")
+             if m["trial_index"] == trial_index and m["event"] == "prepare")
+    return np.array([np.radians(p.get("initial_star_deg", 0.0)), 0.0, np.pi / 2 + np.radians(p.get("initial_hinge_deg", 0.0)), 0.0])
 
 
 def _pilot_params(key: str, **extra):
@@ -189,7 +197,7 @@ def test_replayed_frames_equal_the_batch_integrator_within_1e_9(pilot_log):
     for r in result.trials:
         logged = [f for f in frames if f["trial_index"] == r.index]
         got = np.array([[s["theta1"], s["theta2"]] for s in r.states])
-        worst = max(worst, float(np.abs(got - _batch_as_shown(logged, _pilot_params(r.key))).max()))
+        worst = max(worst, float(np.abs(got - _batch_as_shown(logged, _pilot_params(r.key), _start_pose(pilot_log, r.index))).max()))
     assert worst <= TOLERANCE_RAD, worst
     assert worst < 1e-12  # what it reaches: round-off only
 
@@ -206,7 +214,7 @@ def test_extension_runs_the_corrected_model_on_the_same_hits(pilot_log, tmp_path
         # The corrected model's frames carry the same departures as the logged ones (same hits, same frames).
         got = np.array([[s["theta1"], s["theta2"]] for s in r.states])
         assert [s["departures"] for s in r.states] == [f["state"]["departures"] for f in logged]
-        want = _batch_as_shown(logged, _pilot_params(r.key, tau_c1=0.4, tau_c2=0.3))
+        want = _batch_as_shown(logged, _pilot_params(r.key, tau_c1=0.4, tau_c2=0.3), _start_pose(pilot_log, r.index))
         np.testing.assert_allclose(got, want, rtol=0, atol=TOLERANCE_RAD)
         shown = np.array([[f["state"]["theta1"], f["state"]["theta2"]] for f in logged])
         assert r.max_angle_diff == np.abs(got - shown).max() > 1e-3  # friction changes the motion, and it is reported

@@ -34,6 +34,7 @@ class FakeStar:
     parameters = tuple(Param(n, v, low=0.0, high=100.0) for n, v in TABLE1.items()) + (
         Param("plate_radius_px", 40, kind="int", low=5, high=400),
         Param("colour", "white", kind="choice", choices=("white", "orange")),
+        Param("initial_hinge_deg", 0.0, unit="deg", low=-80.0, high=80.0),  # pilot.yaml raises the star
     )
 
 

@@ -62,7 +62,8 @@ def test_pilot_plan_matches_the_protocol(tmp_path):
 
 
 def test_trial_settings_and_params_resolve_in_layers(tmp_path):
-    text = PILOT.read_text().replace("params: {}            # Table 1", "params: {b1: 2.0, L1: 0.8}  # Table 1")
+    text = PILOT.read_text().replace("    initial_hinge_deg: 25.0\n", "    initial_hinge_deg: 25.0\n    b1: 2.0\n    L1: 0.8\n")
+    assert "b1: 2.0" in text
     text = text.replace("    order: fixed\n", "    order: fixed\n    trial: {timeout_s: 12, end_condition: timeout}\n", 1)
     plan = plan_session(protocol_from(text), "P02", tmp_path / "l.json")
     by_cond = {t.condition: t for t in plan.trials}

@@ -144,6 +144,27 @@ def test_initial_hinge_angle_releases_a_balanced_swing():
     assert abs(tg.state()["theta1"]) < 1e-12  # balanced: the star does not turn
 
 
+def test_a_plate_shot_while_the_star_is_held_leaves_before_the_release():
+    """The activator delay: the star held 25 deg up, plate 4 shot 0.3 s before motion start. It
+    leaves the held star (at 0, as t_hit + delay = -0.2 s is before anything can move), so the
+    star is released unbalanced; the run is the one EOM from that raised pose with plate 4 gone at 0."""
+    tg = _target(initial_hinge_deg=25.0, shot_to_departure_s=0.1)
+    tg.apply_hit("activator", 0.0)
+    effect = tg.apply_hit("plate4", -0.3)
+    assert effect == {"departure_s": 0.0, "late_by_s": 0.0}  # not late: the star could not move before 0
+    assert not next(s for s in tg.shapes(0.0) if s.id == "plate4").active
+    assert tg.state()["t"] == 0.0 and tg.state()["omega2"] == 0.0  # held still until released
+    late = tg.apply_hit("plate1", -0.05)  # its departure (0.05 s) is after the release
+    assert late == {"departure_s": pytest.approx(0.05), "late_by_s": 0.0}
+    _run_to(tg, 2.0)
+    dep = np.array([0.05, np.inf, np.inf, 0.0, np.inf])
+    x0 = np.array([0.0, 0.0, math.pi / 2 + math.radians(25.0), 0.0])
+    off = dynamics.simulate(np.array([2.0]), dynamics.PlateSchedule(dep[None], np.zeros(1)), dynamics.StarParams(), x0=x0)[0, 0]
+    st = tg.state()
+    assert [st["theta1"], st["omega1"], st["theta2"], st["omega2"]] == pytest.approx(list(off), abs=1e-12)
+    assert abs(st["theta1"]) > 0.05  # unbalanced from the release: the star turns
+
+
 def test_render_draws_plates_colored_plate_and_time():
     pygame = pytest.importorskip("pygame")
     tg = _target()

@@ -51,7 +51,7 @@ def plot(d: Diagnosis, path: str | Path, trial: int | None = None) -> Path:
             res = data.residuals(i, cand.heldout_predictions[i])[:, k]
             axr.plot(t, res, ".", ms=2, color=color)
         ax.set_ylabel(f"{name} (rad)")
-        axr.set_ylabel("residual")
+        axr.set_ylabel(f"{name} residual,\nmeasured - model (rad)")
         axr.axhline(0, color="0.6", lw=0.8)
         if k == 0:
             ax.legend(loc="best", fontsize=8)

@@ -101,7 +101,7 @@ HIT = _schema(
     "A sensor hit resolved against the target as it was at the hit's own time.",
     {
         "trial_index": _INT,
-        "phase": {"enum": ["activator", "motion"]},
+        "phase": {"enum": ["activator", "delay", "motion"]},
         "t_ns": {**_INT, "description": "session ns of the hit (latency-compensated by the sensor)"},
         "t_trial": {**_NUM, "description": "trial s the hit was tested against"},
         "x": _NUM,

@@ -36,17 +36,21 @@ def resolve_hit(
     """Test one sensor hit event against ``target`` at the hit's time.
 
     ``phase`` is "activator" (before motion: the target is at rest, only the
-    activator counts) or "motion" (``t0_ns`` is the session time of trial
-    time 0; any active element but the activator counts).
+    activator counts), "delay" (the activator was hit; the target is held in
+    its pose at trial time 0 until motion starts) or "motion"; in the last
+    two ``t0_ns`` is the session time of trial time 0 and any active element
+    but the activator counts. ``t_trial`` is the hit's own trial time, negative
+    before motion start; such a hit is tested against the pose at 0, which
+    the target holds until then.
     """
     x, y = float(event.data["x"]), float(event.data["y"])
-    if phase == "motion":
+    if phase in ("motion", "delay"):
         assert t0_ns is not None
-        t_trial = max(0.0, (event.t_ns - t0_ns) / 1e9)  # a hit before motion start sees the rest pose
+        t_trial = (event.t_ns - t0_ns) / 1e9
     else:
         t_trial = 0.0
-    res = target.hit_test(x, y, t_trial)
-    if phase == "motion":
+    res = target.hit_test(x, y, max(0.0, t_trial))
+    if phase in ("motion", "delay"):
         counts = res.target_id is not None and res.target_id != ACTIVATOR_ID
     else:
         counts = res.target_id == ACTIVATOR_ID

@@ -4,7 +4,8 @@ prepare (reset the target, log parameters) -> activator (shown until a hit
 on the target's "activator" element, at most ``activator_timeout_s``: else
 the trial is ``not_started``) -> delay (activator delay; the activator is
 gone from the screen and from what sensors see, the feedback that the hit
-counted) -> motion (``target.step(t)`` every frame; hits resolved against the
+counted; the target is held in its pose at trial time 0 and hits on its
+elements count, with negative trial times) -> motion (``target.step(t)`` every frame; hits resolved against the
 past) -> end (all elements down, or timeout) or aborted (a sensor stalled)
 -> inter-trial interval. Trial time 0 is the activator hit's own time plus
 the delay, so the target's motion is locked to the shot, not to when the
@@ -227,7 +228,9 @@ class TrialRunner:
 
         def wait_delay(deadline: int) -> None:
             self._check_stall(rig.clock.now_ns())
-            self._hits(rig.hub.poll(), "activator", None)  # logged as false starts, never applied
+            # The target is held in its pose at 0 until motion starts: an element shot now
+            # counts (a plate leaves the held star), as on the real target.
+            self._hits(rig.hub.poll(), "delay", t0_ns, frame_t=0.0)
             self._draw(0.0)
 
         while rig.pacer.next_deadline() < t0_ns:

@@ -101,25 +101,17 @@ def run_trials(settings: dict[str, Any], n_trials: int = 1, seed: int = 0, activ
             records.append(rec)
             break
         t0_ns = rec.activator_hit_ns + int(round(activator_delay_s * NS))
-        view.set(target, "delay")
+        view.set(target, "delay")  # the star is held still; its plates count when shot
+        rec.t0_ns = t0_ns
         while t * NS < t0_ns:
-            rec.events.extend(tick())
+            for ev in tick():
+                _take(ev, rec, target, t0_ns, t)
             t += step_s
         view.set(target, "motion", t0_ns)
-        rec.t0_ns = t0_ns
         rig.begin_trial(k, t0_ns)
         while t * NS < t0_ns + timeout_s * NS and not target.finished():
             for ev in tick():
-                rec.events.append(ev)
-                if ev.kind == "truth":
-                    rec.truths.append(ev)
-                if ev.kind == "hit":
-                    t_hit = (ev.t_ns - t0_ns) / NS
-                    plate = target.hit_test(ev.data["x"], ev.data["y"], t_hit)
-                    if plate is not None:
-                        # departs now; the hit itself happened at t_hit
-                        target.down[plate] = max(t_hit, (t * NS - t0_ns) / NS)
-                    rec.hits.append((ev, plate))
+                _take(ev, rec, target, t0_ns, t)
             t += step_s
         rec.finished = target.finished()
         view.set(None, "idle")
@@ -130,3 +122,18 @@ def run_trials(settings: dict[str, Any], n_trials: int = 1, seed: int = 0, activ
             t += step_s
         records.append(rec)
     return rig, records
+
+
+def _take(ev: SensorEvent, rec: TrialRecord, target: SwingingStar, t0_ns: int, t_now: float) -> None:
+    """Keep one event; a hit on a plate takes it down (tested against the target at the hit's
+    own time, the held pose before motion start)."""
+    rec.events.append(ev)
+    if ev.kind == "truth":
+        rec.truths.append(ev)
+    if ev.kind == "hit":
+        t_hit = (ev.t_ns - t0_ns) / NS
+        plate = target.hit_test(ev.data["x"], ev.data["y"], t_hit)
+        if plate is not None:
+            # departs now; the hit itself happened at t_hit
+            target.down[plate] = max(t_hit, (t_now * NS - t0_ns) / NS)
+        rec.hits.append((ev, plate))

@@ -156,6 +156,8 @@ class RigSession:
     # -- host hooks (main thread) -----------------------------------------------
     def begin_trial(self, trial_index: int, t0_ns: int) -> None:
         self._t0_ns, self._trial_index = int(t0_ns), int(trial_index)
+        if self.shooter.phase == "plates":
+            return  # engaging the held star since the activator fell: keep its plan and memory
         # Deterministic per trial: the engagement of the plates depends only on
         # the session seed, the offset and the trial index.
         self.shooter.reset(self._seed("motion", trial_index), t_s=t0_ns / NS, keep_aim=True)
@@ -174,10 +176,18 @@ class RigSession:
         if self._t0_ns is None:
             # Waiting for the activator: shown until the host registers its hit (then inactive),
             # so a hit the camera missed is shot again, never taken as done from ground truth.
-            return [sh for sh in self.target_view(0.0) if sh.id == "activator" and sh.active]
+            shapes = self.target_view(0.0)
+            if any(sh.id == "activator" and sh.active for sh in shapes):
+                return [sh for sh in shapes if sh.id == "activator"]
+            if any(sh.id == "activator" for sh in shapes):
+                # The activator fell (the host registered it): the activator delay. The star
+                # is held still on the screen and its plates can be shot, as on the real target.
+                return [sh for sh in shapes if sh.id != "activator"]
+            return []
         t_trial = t_s - self._t0_ns / NS - self.display_lag_s
-        if t_trial < 0:
+        if t_trial < 0 and self.shooter.phase != "plates":
             return []  # motion not on the screen yet
+        # (before 0 the target's shapes are its held pose, with the plates shot since gone)
         return [sh for sh in self.target_view(t_trial) if sh.id != "activator"]
 
     def on_main(self, now_ns: int) -> None:

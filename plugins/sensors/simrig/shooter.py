@@ -142,6 +142,11 @@ class SyntheticShooter:
         self._plan: _Plan | None = None
         self._n = 0
 
+    @property
+    def phase(self) -> str | None:
+        """What the shooter is engaging: "activator", "plates" or None (nothing seen)."""
+        return self._phase
+
     def aim_at(self, t: float) -> tuple[float, float]:
         """Where the gun points at time ``t`` (projector px)."""
         s = self._swing
