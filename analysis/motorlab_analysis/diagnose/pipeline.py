@@ -172,6 +172,158 @@ def _combinations(ctx, plan, by_members, by_name, stage) -> list[Candidate]:
     return cands
 
 
+@dataclass
+class _Run:
+    """What every stage reads: the target model, the data, the folds, the noise floor, the search context."""
+
+    model: Any
+    dataset: MeasuredDataset
+    base: Any
+    outputs: tuple[str, ...]
+    est: noise.NoiseEstimate
+    sigma: float
+    floor: dict[str, float]
+    data: fitting.TrialData
+    folds: list[np.ndarray]
+    validation: str
+    ctx: Context
+
+
+@dataclass
+class _Search:
+    """The named-cause search: every model evaluated, the valid ones, the best valid one."""
+
+    base_c: Candidate
+    evaluated: list[Candidate]
+    best: Candidate
+    found: discovery.Discovery | None = None
+
+
+def _target(extension_names):
+    extensions = targets.load_extensions(extension_names)
+    target_names = sorted({e.target for e in extensions})
+    if len(target_names) != 1:
+        raise BadInput(f"installed model extensions belong to several targets {target_names}; choose extensions of one target")
+    return extensions, target_names[0]
+
+
+def _prepare(dataset, model, method, search_dt, timing_prior_s, progress) -> _Run:
+    """Read the dataset, estimate noise and outliers from the data alone, and build the search context."""
+    if not isinstance(dataset, MeasuredDataset):
+        dataset = read_dataset(dataset, known_parameters=model.parameter_names)
+    base = model.base_params(dataset.parameters, dataset.shot_to_departure_s, where=str(Path(dataset.path) / "dataset.yaml"))
+    outputs = tuple(model.outputs)
+    progress.enter("noise and outliers")
+    trials = dataset.trials
+    est = noise.estimate([tr.t for tr in trials], [tr.angles for tr in trials], model.periods)
+    sigma = est.sigma if math.isfinite(est.sigma) and est.sigma > 0 else 1e-4
+    floor = {k: (s if math.isfinite(s) and s > 0 else 1e-4) for k, s in zip(outputs, est.sigma_by_output)}
+    data = fitting.TrialData.build([tr.shots for tr in trials], [tr.t for tr in trials], [tr.angles for tr in trials], est.masks, model.periods)
+    folds, validation = make_folds(data.n_trials)
+    ctx = Context(fitting.Simulator(model, data, method, search_dt), data, base, folds, F_SCALE_SIGMAS * max(sigma, 1e-4), sigma,
+                  timing_prior_s, outputs, on_iteration=progress.iteration)
+    return _Run(model, dataset, base, outputs, est, sigma, floor, data, folds, validation, ctx)
+
+
+def _named_search(run: _Run, extensions, progress) -> _Search:
+    """Baseline, single causes from a coarse grid, then pairs and triples while the best valid model misses the floor."""
+    ctx, data = run.ctx, run.data
+    progress.enter("baseline")
+    base_c = score_baseline(ctx)
+    fitted = [e for e in extensions if e.parameters]
+    progress.enter("coarse grid")
+    grid = fitting.coarse_costs(ctx.sim, data, fitted, run.base, ctx.f_scale)
+    progress.enter("single causes")
+    singles = cross_validate(ctx, fitted, [_single_starts(grid, e, run.folds, data.n_trials) for e in fitted], stage="single causes")
+    by_name = {c.name: c for c in singles}
+    by_members: dict[tuple[str, ...], Candidate] = {(): base_c, **{(c.name,): c for c in singles}}
+    evaluated = [base_c, *singles]
+    valid = [base_c] + [c for c in singles if selection.beats(c, base_c)]
+    best = selection.pick(valid)
+    combos: list[Candidate] = []
+    for stage in ("pairs", "triples"):  # each only while the best valid model misses the floor
+        if adequacy.at_floor(best, run.floor):
+            break
+        progress.enter(stage)
+        plan = selection.pair_plan(singles, base_c) if stage == "pairs" else selection.triple_plan(combos, by_members)
+        combos = _combinations(ctx, plan, by_members, by_name, stage)
+        evaluated += combos
+        valid += [c for c in combos if selection.every_member_earns(c, by_members)]
+        best = selection.pick(valid)
+    return _Search(base_c, evaluated, best)
+
+
+def _discover(run: _Run, search: _Search, progress) -> None:
+    """Library terms on the baseline, when no named cause or combination reaches the floor."""
+    library = tuple(getattr(run.model, "terms", ()))
+    if not library or adequacy.at_floor(search.best, run.floor):
+        return
+    search.found = discovery.discover(run.ctx, library, search.base_c, run.floor,
+                                      on_round=lambda k: progress.enter(f"discovery round {k + 1}"))
+    if search.found.best is not search.base_c:
+        search.evaluated.append(search.found.best)
+
+
+def _final_model(search: _Search, floor: dict[str, float]) -> tuple[Candidate, str]:
+    """The verdict at the search step: (model to refit, "named" | "discovered" | "unexplained")."""
+    best, found = search.best, search.found
+    if adequacy.at_floor(best, floor):
+        return best, "named"
+    if found is not None and found.terms and adequacy.at_floor(found.best, floor):
+        return found.best, "discovered"
+    closest = [best] + ([found.best] if found is not None and found.terms else [])
+    return min(closest, key=lambda c: c.heldout.pooled), "unexplained"
+
+
+def _refit(run: _Run, final: Candidate, method, final_dt, progress) -> tuple[Context, Candidate, Candidate, str]:
+    """The final model refitted at the accurate step on all trials and every fold, from the search fits."""
+    progress.enter("final refit (accurate step)")
+    fctx = Context(fitting.Simulator(run.model, run.data, method, final_dt), run.data, run.base, run.folds, run.ctx.f_scale, run.sigma,
+                   run.ctx.timing_prior_s, run.outputs, on_iteration=progress.iteration)
+    base_f = score_baseline(fctx)
+    if not final.n_params:
+        return fctx, base_f, base_f, "no refit (baseline)"
+    starts = [np.array([final.parameters[p.name] for p in final.model.parameters])] + [
+        np.array([fp[p.name] for p in final.model.parameters]) for fp in final.fold_parameters]
+    chosen = cross_validate(fctx, [final.model], [starts], stage="final refit (accurate step)", max_evals=FINAL_MAX_EVALS)[0]
+    return fctx, base_f, chosen, f"final fit at the accurate step ({method}, dt = {final_dt or 'default'}) on all trials and every fold, from the search fits"
+
+
+def _terms(term_values) -> list[dict]:
+    return [t.as_dict(_round(c)) for t, c in term_values]
+
+
+def _report(run: _Run, search: _Search, kind: str, fctx, base_f: Candidate, chosen: Candidate, verdict, at_floor: bool) -> dict:
+    cause, parameters, term_values = ("unexplained", {}, []) if kind == "unexplained" else verdict
+    ctx = run.ctx
+    report = {
+        "cause": cause,
+        "parameters": _rounded(parameters),
+        "terms": _terms(term_values),
+        "baseline_rms_rad": _rounded(base_f.heldout.by_output),
+        "baseline_rms_as_heard_rad": _rounded(base_f.as_heard.by_output),
+        "extended_rms_rad": _rounded(chosen.heldout.by_output),
+        "extended_rms_as_heard_rad": _rounded(chosen.as_heard.by_output),
+        "noise_rms_rad": _rounded(run.floor),
+        "at_noise_floor": bool(at_floor),
+        "gain": _round(base_f.heldout.pooled / chosen.heldout.pooled if chosen.heldout.pooled > 0 else float("inf")),
+        "validation": run.validation,
+        "selection": {"rel_margin": REL_MARGIN, "tie_margin": TIE_MARGIN, "floor_factor": adequacy.FLOOR_FACTOR,
+                      "timing_prior_s": ctx.timing_prior_s, "search_dt_s": ctx.sim.dt},
+        "candidates": [
+            {"cause": c.name, "heldout_rms_rad": _round(c.heldout.pooled), "heldout_rms_as_heard_rad": _round(c.as_heard.pooled),
+             "parameters": _rounded(c.parameters)}
+            for c in sorted(search.evaluated, key=lambda c: c.heldout.pooled)
+        ],
+    }
+    if kind == "unexplained":
+        report["gap"] = adequacy.gap(fctx, chosen, run.floor, [[t for t, _ in s] for s in run.data.shots])
+        report["closest"] = {"cause": verdict[0], "parameters": _rounded(verdict[1]), "terms": _terms(verdict[2]), "model": chosen.name}
+    if search.found is not None:
+        report["discovery"] = [{**r, "heldout_rms_rad": _round(r["heldout_rms_rad"])} for r in search.found.rounds]
+    return report
+
+
 def diagnose(
     dataset: str | Path | MeasuredDataset,
     extension_names: list[str] | None = None,
@@ -185,116 +337,27 @@ def diagnose(
     """Diagnose a measured dataset (folder or already read). ``final_dt=None``: the integrator's default step."""
     t_start = time.perf_counter()
     progress = _Progress(on_progress)
-    extensions = targets.load_extensions(extension_names)
-    target_names = sorted({e.target for e in extensions})
-    if len(target_names) != 1:
-        raise BadInput(f"installed model extensions belong to several targets {target_names}; choose extensions of one target")
-    model = targets.measured_model(target_names[0])
-    if not isinstance(dataset, MeasuredDataset):
-        dataset = read_dataset(dataset, known_parameters=model.parameter_names)
-    base = model.base_params(dataset.parameters, dataset.shot_to_departure_s, where=str(Path(dataset.path) / "dataset.yaml"))
-    outputs = tuple(model.outputs)
-
-    progress.enter("noise and outliers")
-    trials = dataset.trials
-    est = noise.estimate([tr.t for tr in trials], [tr.angles for tr in trials], model.periods)
-    sigma = est.sigma if math.isfinite(est.sigma) and est.sigma > 0 else 1e-4
-    floor = {k: (s if math.isfinite(s) and s > 0 else 1e-4) for k, s in zip(outputs, est.sigma_by_output)}
-    data = fitting.TrialData.build([tr.shots for tr in trials], [tr.t for tr in trials], [tr.angles for tr in trials], est.masks, model.periods)
-    folds, validation = make_folds(data.n_trials)
-    ctx = Context(fitting.Simulator(model, data, method, search_dt), data, base, folds, F_SCALE_SIGMAS * max(sigma, 1e-4), sigma,
-                  timing_prior_s, outputs, on_iteration=progress.iteration)
-
-    progress.enter("baseline")
-    base_c = score_baseline(ctx)
-    fitted = [e for e in extensions if e.parameters]
-    progress.enter("coarse grid")
-    grid = fitting.coarse_costs(ctx.sim, data, fitted, base, ctx.f_scale)
-    progress.enter("single causes")
-    singles = cross_validate(ctx, fitted, [_single_starts(grid, e, folds, data.n_trials) for e in fitted], stage="single causes")
-    by_name = {c.name: c for c in singles}
-    by_members: dict[tuple[str, ...], Candidate] = {(): base_c, **{(c.name,): c for c in singles}}
-    evaluated = [base_c, *singles]
-    valid = [base_c] + [c for c in singles if selection.beats(c, base_c)]
-    best = selection.pick(valid)
-
-    combos: list[Candidate] = []
-    for stage in ("pairs", "triples"):  # each only while the best valid model misses the floor
-        if adequacy.at_floor(best, floor):
-            break
-        progress.enter(stage)
-        plan = selection.pair_plan(singles, base_c) if stage == "pairs" else selection.triple_plan(combos, by_members)
-        combos = _combinations(ctx, plan, by_members, by_name, stage)
-        evaluated += combos
-        valid += [c for c in combos if selection.every_member_earns(c, by_members)]
-        best = selection.pick(valid)
-
-    found = None
-    library = tuple(getattr(model, "terms", ()))
-    if discover_terms and library and not adequacy.at_floor(best, floor):
-        found = discovery.discover(ctx, library, base_c, floor, on_round=lambda k: progress.enter(f"discovery round {k + 1}"))
-        evaluated += [c for c in [found.best] if c is not base_c]
-
-    # The verdict (search step), then the final model's accurate-step refit and scores.
-    if adequacy.at_floor(best, floor):
-        final, kind = best, "named"
-    elif found is not None and found.terms and adequacy.at_floor(found.best, floor):
-        final, kind = found.best, "discovered"
-    else:
-        closest = [best] + ([found.best] if found is not None and found.terms else [])
-        final, kind = min(closest, key=lambda c: c.heldout.pooled), "unexplained"
-
-    progress.enter("final refit (accurate step)")
-    fctx = Context(fitting.Simulator(model, data, method, final_dt), data, base, folds, ctx.f_scale, sigma, timing_prior_s, outputs,
-                   on_iteration=progress.iteration)
-    base_f = score_baseline(fctx)
-    message = "no refit (baseline)"
-    chosen = base_f
-    if final.n_params:
-        starts = [np.array([final.parameters[p.name] for p in final.model.parameters])] + [
-            np.array([fp[p.name] for p in final.model.parameters]) for fp in final.fold_parameters]
-        chosen = cross_validate(fctx, [final.model], [starts], stage="final refit (accurate step)", max_evals=FINAL_MAX_EVALS)[0]
-        message = f"final fit at the accurate step ({method}, dt = {final_dt or 'default'}) on all trials and every fold, from the search fits"
-    at_floor = adequacy.at_floor(chosen, floor)
-
-    verdict = _verdict(chosen, model, base)  # what the final model is, in the spec's terms
-    cause, parameters, term_values = ("unexplained", {}, []) if kind == "unexplained" else verdict
-    ranked = sorted(evaluated, key=lambda c: c.heldout.pooled)
-    others = [c for c in ranked if c.name != chosen.name]
-    report = {
-        "cause": cause,
-        "parameters": _rounded(parameters),
-        "terms": [t.as_dict(_round(c)) for t, c in term_values],
-        "baseline_rms_rad": _rounded(base_f.heldout.by_output),
-        "baseline_rms_as_heard_rad": _rounded(base_f.as_heard.by_output),
-        "extended_rms_rad": _rounded(chosen.heldout.by_output),
-        "extended_rms_as_heard_rad": _rounded(chosen.as_heard.by_output),
-        "noise_rms_rad": _rounded(floor),
-        "at_noise_floor": bool(at_floor),
-        "gain": _round(base_f.heldout.pooled / chosen.heldout.pooled if chosen.heldout.pooled > 0 else float("inf")),
-        "validation": validation,
-        "selection": {"rel_margin": REL_MARGIN, "tie_margin": TIE_MARGIN, "floor_factor": adequacy.FLOOR_FACTOR,
-                      "timing_prior_s": timing_prior_s, "search_dt_s": search_dt},
-        "candidates": [
-            {"cause": c.name, "heldout_rms_rad": _round(c.heldout.pooled), "heldout_rms_as_heard_rad": _round(c.as_heard.pooled),
-             "parameters": _rounded(c.parameters)}
-            for c in ranked
-        ],
-    }
-    if kind == "unexplained":
-        report["gap"] = adequacy.gap(fctx, chosen, floor, [[t for t, _ in s] for s in data.shots])
-        report["closest"] = {"cause": verdict[0], "parameters": _rounded(verdict[1]), "terms": [t.as_dict(_round(c)) for t, c in verdict[2]],
-                             "model": chosen.name}
-    if found is not None:
-        report["discovery"] = [{**r, "heldout_rms_rad": _round(r["heldout_rms_rad"])} for r in found.rounds]
+    extensions, target = _target(extension_names)
+    model = targets.measured_model(target)
+    run = _prepare(dataset, model, method, search_dt, timing_prior_s, progress)
+    search = _named_search(run, extensions, progress)
+    if discover_terms:
+        _discover(run, search, progress)
+    final, kind = _final_model(search, run.floor)
+    fctx, base_f, chosen, message = _refit(run, final, method, final_dt, progress)
+    at_floor = adequacy.at_floor(chosen, run.floor)
+    verdict = _verdict(chosen, model, run.base)  # what the final model is, in the spec's terms
+    report = _report(run, search, kind, fctx, base_f, chosen, verdict, at_floor)
     progress.show("done", 15)
     progress.enter(None)
+    ranked = sorted(search.evaluated, key=lambda c: c.heldout.pooled)
+    others = [c for c in ranked if c.name != chosen.name]
     return Diagnosis(
-        report=report, dataset=dataset, noise=est, noise_by_output=floor, data=data, outputs=outputs, candidates=ranked,
-        chosen=chosen, baseline=base_f, runner_up=others[0] if others else None, folds=folds,
-        seconds=time.perf_counter() - t_start, n_simulated_rows=ctx.sim.n_rows + fctx.sim.n_rows, final_fit_message=message,
-        at_noise_floor=at_floor, terms=term_values, discovery=found, target=target_names[0], model_verdict=verdict,
-        stage_seconds=progress.seconds,
+        report=report, dataset=run.dataset, noise=run.est, noise_by_output=run.floor, data=run.data, outputs=run.outputs,
+        candidates=ranked, chosen=chosen, baseline=base_f, runner_up=others[0] if others else None, folds=run.folds,
+        seconds=time.perf_counter() - t_start, n_simulated_rows=run.ctx.sim.n_rows + fctx.sim.n_rows, final_fit_message=message,
+        at_noise_floor=at_floor, terms=[] if kind == "unexplained" else verdict[2], discovery=search.found, target=target,
+        model_verdict=verdict, stage_seconds=progress.seconds,
     )
 
 
