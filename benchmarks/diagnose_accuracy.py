@@ -3,10 +3,21 @@
 Every scenario hides an effect in datasets written by the independent test
 generator (tests/diagnose/hidden_effects.py: its own equations, DOP853), runs
 `diagnose` on the folder, and scores the verdict against the truth. The
-seeds here (default 101, 102) are not the tests' seeds, so the tables are
-a check on data the tests never saw.
+seeds here (default 301) are not the tests' seeds (21-25, 40-45, 50-51), so
+the tables are a check on data the tests never saw.
 
-    .venv/bin/python benchmarks/diagnose_accuracy.py                 # all scenarios, seeds 101 102, rewrites the docs
+The expected verdict follows the contract (docs/spec/measured-data.md):
+the named causes joined by `+`; `discovered` with the hidden terms; for a
+named cause the library re-expresses (viscous, Coulomb) hidden with a term,
+`discovered` with that cause's terms. One rule is the detection limit, not
+a tolerance: an effect whose true model (scored like every candidate,
+`diagnose.pipeline.score`) does not cut the baseline's held-out RMS by the
+earning margin (3 %) cannot earn its parameters on these data, so `none` is
+the right verdict for it. Beside the verdict, every row reports the true
+model's held-out RMS over the noise and the final model's over the true
+model's ("the final model at the true model's noise floor").
+
+    .venv/bin/python benchmarks/diagnose_accuracy.py                 # all scenarios, seed 301, rewrites the docs
     .venv/bin/python benchmarks/diagnose_accuracy.py --seeds 7 --only tilt,null_scarce --no-write
 
 The table goes between the markers <!-- accuracy:begin --> and
@@ -34,80 +45,145 @@ NAMED = {
     "shot_delay": {"delay": 0.16},
     "viscous_damping": {"b1": 2.0, "b2": 1.5},
 }
+# named causes the library re-expresses term by term (deathstar.terms.as_named)
+AS_TERMS = {"coulomb_friction": {("coulomb", "theta1"): "tau_c1", ("coulomb", "theta2"): "tau_c2"}}
 STANDARD = dict(n_trials=4, duration=6.0, fps=60.0, noise=0.01)
+TERMS = {
+    "quadratic_drag(theta1)": {("quadratic_drag", "theta1"): 0.04},
+    "quadratic_drag(theta2) weak": {("quadratic_drag", "theta2"): 1.5},
+    "quadratic_drag(theta2)": {("quadratic_drag", "theta2"): 6.0},
+    "bearing_viscous": {("bearing_viscous", "bearing"): 0.8},
+    "bearing_coulomb": {("bearing_coulomb", "bearing"): 0.3},
+    "bearing_quadratic_drag": {("bearing_quadratic_drag", "bearing"): 0.05},
+    "tilt": {("angle_offset", "theta1"): 0.03, ("angle_offset", "theta2"): -0.02},
+    "time_offset": {("time_offset", ""): 0.02},
+}
+
+
+def _named(names) -> dict:
+    return {k: v for n in names for k, v in NAMED[n].items()}
 
 
 def scenarios() -> dict[str, dict]:
     out = {}
-    for name, eff in NAMED.items():
-        out[name] = dict(STANDARD, effects=eff, expect=name)
-    for a, b in combinations(sorted(NAMED), 2):
-        out[f"{a}+{b}"] = dict(STANDARD, effects={**NAMED[a], **NAMED[b]}, expect=f"{a}+{b}")
-    terms = {
-        "quadratic_drag(theta1)": ("quadratic_drag", "theta1", 0.04),
-        "quadratic_drag(theta2)": ("quadratic_drag", "theta2", 1.5),
-        "bearing_viscous": ("bearing_viscous", "bearing", 0.8),
-        "bearing_coulomb": ("bearing_coulomb", "bearing", 0.3),
-    }
-    for label, (form, coord, c) in terms.items():
-        out[label] = dict(STANDARD, effects={(form, coord): c}, expect="discovered", expect_terms={(form, coord): c})
-    tilt = {("angle_offset", "theta1"): 0.03, ("angle_offset", "theta2"): -0.02}
-    out["tilt"] = dict(STANDARD, effects=tilt, expect="discovered", expect_terms=tilt)
-    out["null_standard"] = dict(STANDARD, effects={}, expect="none")
-    out["null_scarce"] = dict(n_trials=3, duration=6.0, fps=24000 / 1001, noise=0.01, effects={}, expect="none")
-    out["null_precise"] = dict(n_trials=3, duration=5.0, fps=240.0, noise=0.002, jitter_s=0.001, effects={}, expect="none")
+    for name in NAMED:
+        out[name] = dict(STANDARD, effects=_named([name]), causes=[name])
+    for pair in combinations(sorted(NAMED), 2):
+        out["+".join(pair)] = dict(STANDARD, effects=_named(pair), causes=list(pair))
+    for triple in [("coulomb_friction", "plate_departure", "viscous_damping"), ("arm_inertia", "coulomb_friction", "shot_delay")]:
+        out["+".join(triple)] = dict(STANDARD, effects=_named(triple), causes=list(triple))
+    for label, terms in TERMS.items():
+        out[label] = dict(STANDARD, effects=dict(terms), causes=[])
+    # A lag c of the whole measurement is, to within the noise, a departure ramp of 2 c (plate 4's mass
+    # falling over [0, 2 c] starts the motion ~c late; the later shots' heard-time offsets absorb the rest),
+    # and a named cause that reaches the floor is the contract's verdict: the data cannot tell them apart.
+    out["time_offset"]["mimic"] = ("plate_departure", {"departure_time": 2 * TERMS["time_offset"][("time_offset", "")]}, {})
+    out["coulomb_friction+bearing_viscous"] = dict(STANDARD, effects={**NAMED["coulomb_friction"], ("bearing_viscous", "bearing"): 0.8},
+                                                  causes=["coulomb_friction"])
+    out["null_standard"] = dict(STANDARD, effects={}, causes=[])
+    out["null_scarce"] = dict(n_trials=3, duration=6.0, fps=24000 / 1001, noise=0.01, effects={}, causes=[])
+    out["null_precise"] = dict(n_trials=3, duration=5.0, fps=240.0, noise=0.002, jitter_s=0.001, effects={}, causes=[])
     return out
+
+
+def expected(sc: dict) -> tuple[str, dict, dict]:
+    """(cause, named parameters, {(form, coordinate): coefficient}) the contract asks for."""
+    if "mimic" in sc:
+        return sc["mimic"]
+    terms = {k: v for k, v in sc["effects"].items() if isinstance(k, tuple)}
+    causes, params = list(sc["causes"]), {k: v for k, v in sc["effects"].items() if isinstance(k, str)}
+    if not terms:
+        return ("+".join(sorted(causes)) or "none"), params, {}
+    for c in [c for c in causes if c in AS_TERMS]:  # with a term beside it, a re-expressible cause is its terms
+        terms.update({ft: params.pop(name) for ft, name in AS_TERMS[c].items()})
+    return "discovered", params, terms
+
+
+def oracle(d, sc: dict) -> tuple[float, dict]:
+    """The true model with the true values, scored like every candidate: pooled and per-angle held-out RMS."""
+    from motorlab_analysis.diagnose import pipeline, targets
+    from motorlab_analysis.diagnose.evaluation import Joint
+
+    model = targets.measured_model(d.target)
+    members = list(targets.load_extensions(sc["causes"])) if sc["causes"] else []
+    by_form = {(t.form, t.coordinate): t for t in model.terms}
+    values = {k: v for k, v in sc["effects"].items() if isinstance(k, str)}
+    for (form, coord), c in ((k, v) for k, v in sc["effects"].items() if isinstance(k, tuple)):
+        t = by_form[(form, coord)]
+        members.append(t)
+        values[t.name] = c
+    truth = Joint(members)
+    truth.target = d.target  # also for no effect at all (the baseline)
+    return pipeline.score(d, truth, values)
 
 
 def run(name: str, sc: dict, seed: int) -> dict:
     from hidden_effects import make_dataset
     from motorlab_analysis.diagnose import diagnose
+    from motorlab_analysis.diagnose.selection import REL_MARGIN
 
-    opts = {k: v for k, v in sc.items() if k not in ("expect", "expect_terms")}
+    opts = {k: v for k, v in sc.items() if k not in ("causes", "mimic")}
     with tempfile.TemporaryDirectory() as tmp:
         make_dataset(Path(tmp) / "ds", seed=seed, **opts)
         t0 = time.perf_counter()
-        rep = diagnose(Path(tmp) / "ds").report
+        d = diagnose(Path(tmp) / "ds")
         seconds = time.perf_counter() - t0
-    truth = {k: v for k, v in sc["effects"].items() if isinstance(k, str)}
-    errs = {k: rep["parameters"][k] / v - 1 for k, v in truth.items() if k in rep["parameters"] and v}
+        true_pooled, true_by = oracle(d, sc)
+    rep = d.report
+    cause, params, want_terms = expected(sc)
+    detectable = true_pooled < (1 - REL_MARGIN) * d.baseline.heldout.pooled
+    if not detectable:
+        cause, params, want_terms = "none", {}, {}
     got_terms = {(t["form"], t["coordinate"] or ""): t["coefficient"] for t in rep["terms"]}
-    want_terms = {(f, c or ""): v for (f, c), v in sc.get("expect_terms", {}).items()}
+    want_terms = {(f, c or ""): v for (f, c), v in want_terms.items()}
+    errs = {k: rep["parameters"][k] / v - 1 for k, v in params.items() if k in rep["parameters"] and v}
     term_errs = {f"{f}({c})": got_terms[(f, c)] / v - 1 for (f, c), v in want_terms.items() if (f, c) in got_terms}
-    right = rep["cause"] == sc["expect"] and (set(got_terms) == set(want_terms))
+    right = rep["cause"] == cause and set(rep["parameters"]) == set(params) and set(got_terms) == set(want_terms)
     return {
-        "scenario": name, "seed": seed, "expect": sc["expect"], "cause": rep["cause"], "right": right,
+        "scenario": name, "seed": seed, "expect": cause, "detectable": bool(detectable), "cause": rep["cause"], "right": bool(right),
         "parameters": rep["parameters"], "terms": rep["terms"], "truth": {str(k): v for k, v in sc["effects"].items()},
         "worst_rel_error": max([abs(e) for e in list(errs.values()) + list(term_errs.values())], default=0.0),
         "errors": {**errs, **term_errs}, "at_noise_floor": rep["at_noise_floor"],
         "rms_over_noise": max(rep["extended_rms_rad"][k] / rep["noise_rms_rad"][k] for k in rep["noise_rms_rad"]),
+        "true_rms_over_noise": max(true_by[k] / rep["noise_rms_rad"][k] for k in rep["noise_rms_rad"]),
+        "rms_over_true": max(rep["extended_rms_rad"][k] / true_by[k] for k in rep["noise_rms_rad"]),
+        "baseline_over_true": d.baseline.heldout.pooled / true_pooled,
         "seconds": round(seconds, 1),
     }
 
 
 def table(results: list[dict]) -> str:
     lines = [
-        "| scenario | seed | verdict | right | worst parameter error | RMS / noise | at floor | s |",
-        "|---|---|---|---|---|---|---|---|",
+        "| scenario | seed | expected | verdict | right | worst parameter error | baseline / true | true / noise | final / noise | final / true | s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         errs = ", ".join(f"{k} {v:+.1%}" for k, v in r["errors"].items()) or "-"
-        lines.append(f"| {r['scenario']} | {r['seed']} | {r['cause']} | {'yes' if r['right'] else '**no**'} | {errs} | "
-                     f"{r['rms_over_noise']:.3f} | {'yes' if r['at_noise_floor'] else '**no**'} | {r['seconds']:.0f} |")
+        exp = r["expect"] + ("" if r["detectable"] else " (below the limit)")
+        lines.append(f"| {r['scenario']} | {r['seed']} | {exp} | {r['cause']} | {'yes' if r['right'] else '**no**'} | {errs} | "
+                     f"{r['baseline_over_true']:.3f} | {r['true_rms_over_noise']:.3f} | {r['rms_over_noise']:.3f}"
+                     f"{'' if r['at_noise_floor'] else ' **above**'} | {r['rms_over_true']:.3f} | {r['seconds']:.0f} |")
     n_right = sum(r["right"] for r in results)
     n_floor = sum(r["at_noise_floor"] for r in results)
+    n_true = sum(r["rms_over_true"] <= 1.03 for r in results)
     lines.append("")
-    lines.append(f"{n_right}/{len(results)} verdicts right, {n_floor}/{len(results)} final models at the noise floor "
+    lines.append(f"{n_right}/{len(results)} verdicts right, {n_floor}/{len(results)} final models at the noise floor, "
+                 f"{n_true}/{len(results)} within 3 % of the true model's held-out RMS on each angle "
                  f"(generated by `benchmarks/diagnose_accuracy.py --seeds {' '.join(sorted({str(r['seed']) for r in results}))}`).")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[101, 102])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[301])
     ap.add_argument("--only", help="comma-separated scenario names (default: all)")
     ap.add_argument("--no-write", action="store_true", help="print the table, leave docs/diagnose.md alone")
+    ap.add_argument("--raw", type=Path, default=ROOT / "benchmarks" / "diagnose_accuracy.json",
+                    help="raw results file (rewritten after every scenario, so a partial run keeps what it measured)")
+    ap.add_argument("--table-from", type=Path, nargs="+", help="rebuild the table from raw results files instead of running")
     args = ap.parse_args(argv)
+    if args.table_from:
+        return _write([r for f in args.table_from for r in json.loads(f.read_text())], args)
     todo = scenarios()
     if args.only:
         names = [n.strip() for n in args.only.split(",")]
@@ -121,12 +197,16 @@ def main(argv=None) -> int:
         for name, sc in todo.items():
             r = run(name, sc, seed)
             results.append(r)
-            print(f"{name:45s} seed {seed}: {r['cause']:40s} right={r['right']} floor={r['at_noise_floor']} "
-                  f"worst={r['worst_rel_error']:.1%} ({r['seconds']:.0f} s)", flush=True)
+            args.raw.write_text(json.dumps(results, indent=1) + "\n")
+            print(f"{name:45s} seed {seed}: expect {r['expect']:30s} got {r['cause']:40s} right={r['right']} floor={r['at_noise_floor']} "
+                  f"worst={r['worst_rel_error']:.1%} final/true={r['rms_over_true']:.3f} {r['parameters']} {r['terms']} ({r['seconds']:.0f} s)", flush=True)
+    return _write(results, args)
+
+
+def _write(results: list[dict], args) -> int:
     text = table(results)
     print(text)
     if not args.no_write:
-        (ROOT / "benchmarks" / "diagnose_accuracy.json").write_text(json.dumps(results, indent=1) + "\n")
         doc = ROOT / "docs" / "diagnose.md"
         s = doc.read_text()
         a, b = s.index("<!-- accuracy:begin -->"), s.index("<!-- accuracy:end -->")

@@ -60,3 +60,41 @@ def test_residual_wrap_and_loss():
     small, big = soft_l1(np.array([1e-3]), s)[0], soft_l1(np.array([10.0]), s)[0]
     assert small == pytest.approx(1e-6, rel=1e-3)  # quadratic near zero
     assert big == pytest.approx(2 * s * 10.0, rel=0.01)  # linear far out
+
+
+def _at(name, theta1, theta2, n_params=1):
+    """A candidate with given per-angle held-out RMS (equal sample counts: pooled is their quadratic mean)."""
+    s = Score(float(np.sqrt((theta1**2 + theta2**2) / 2)), {"theta1": theta1, "theta2": theta2}, [theta1, theta2])
+    return Candidate(name, None, n_params, {}, s, s, [])
+
+
+def test_search_goes_on_while_a_better_model_could_still_earn():
+    from motorlab_analysis.diagnose.adequacy import SEARCH_FACTOR, at_floor, beyond_reach
+
+    noise = {"theta1": 0.010, "theta2": 0.010}
+    proxy = _at("viscous_damping", 0.0107, 0.0100, 2)  # at the floor's 1.1 x tolerance, yet 7 % above the noise
+    assert at_floor(proxy, noise) and not beyond_reach(proxy, noise)
+    assert SEARCH_FACTOR == pytest.approx(1 / (1 - REL_MARGIN))
+    assert beyond_reach(_at("x", 0.0103, 0.0099), noise)  # within the earning margin of the noise: nothing can earn
+
+
+def test_discovered_terms_replace_a_named_proxy_only_when_clearly_better():
+    from motorlab_analysis.diagnose.discovery import Discovery
+    from motorlab_analysis.diagnose.pipeline import _final_model, _Search
+
+    noise = {"theta1": 0.010, "theta2": 0.010}
+    base = _at("none", 0.02, 0.02, 0)
+    proxy = _at("viscous_damping", 0.0107, 0.0100, 2)
+    drag = _at("quadratic_drag(theta1)", 0.00995, 0.0100)
+    assert _final_model(_Search(base, [], proxy, Discovery(drag, ["t"])), noise) == (drag, "discovered")
+    # within the tie margin (1 %) of the named model, the named cause stays the verdict
+    close = _at("quadratic_drag(theta1)", 0.0106, 0.0100)
+    assert _final_model(_Search(base, [], proxy, Discovery(close, ["t"])), noise) == (proxy, "named")
+    # no named model at the floor: terms at the floor are the verdict even when barely better
+    miss = _at("coulomb_friction", 0.0120, 0.0100, 2)
+    assert _final_model(_Search(base, [], miss, Discovery(_at("t", 0.0109, 0.0100), ["t"])), noise)[1] == "discovered"
+    # neither reaches the floor: unexplained, the closest model kept
+    far = _at("t", 0.0115, 0.0100)
+    assert _final_model(_Search(base, [], miss, Discovery(far, ["t"])), noise) == (far, "unexplained")
+    # no terms selected: the named model decides alone
+    assert _final_model(_Search(base, [], proxy, Discovery(base, [])), noise) == (proxy, "named")

@@ -2,7 +2,13 @@
 
 The floor is the measurement noise estimated without any model (noise.py,
 per output). A model reaches it when its calibrated held-out RMS is at most
-``FLOOR_FACTOR`` times the noise on every output. What remains above it is
+``FLOOR_FACTOR`` times the noise on every output (the report's
+``at_noise_floor``). The search for a better model (pairs, triples,
+discovery) stops earlier, only once the best model is so close to the noise
+that no model could earn against it: at most ``noise / (1 - REL_MARGIN)``
+on every output (``beyond_reach``). Between the two, a named proxy can sit
+at the floor's tolerance while a better model exists (star drag fitted by
+viscous damping at 1.07 x), and only the search can show it. What remains above it is
 ``gap``: per output sqrt(RMS^2 - noise^2), and the trial phase (between two
 events, e.g. "after event 3 of 5") and output where the excess is largest.
 """
@@ -15,12 +21,19 @@ from typing import Sequence
 import numpy as np
 
 from .evaluation import Candidate, Context
+from .selection import REL_MARGIN
 
 FLOOR_FACTOR = 1.1
+SEARCH_FACTOR = 1.0 / (1.0 - REL_MARGIN)  # ~1.031: below this no model can cut the RMS by the earning margin
 
 
 def at_floor(c: Candidate, noise_by_output: dict[str, float]) -> bool:
     return all(c.heldout.by_output[k] <= FLOOR_FACTOR * noise_by_output[k] for k in noise_by_output)
+
+
+def beyond_reach(c: Candidate, noise_by_output: dict[str, float]) -> bool:
+    """No model could earn against c: its held-out RMS is within the earning margin of the noise on every output."""
+    return all(c.heldout.by_output[k] <= SEARCH_FACTOR * noise_by_output[k] for k in noise_by_output)
 
 
 def excess(rms: float, noise: float) -> float:

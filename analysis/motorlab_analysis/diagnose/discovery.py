@@ -11,7 +11,7 @@ runs through the trajectory simulation instead):
 2. The ``SCREEN`` best by that cost are cross-validated; the best of them
    is kept when it earns its coefficient against the current model
    (selection.beats, the same held-out test as the named causes').
-3. Repeat until the model reaches the noise floor, no term earns, or
+3. Repeat until no term could earn any more (adequacy.beyond_reach), no term earns, or
    ``MAX_TERMS`` are selected. Then each selected term must still earn
    against the model without it (a later term can make an earlier one
    redundant); one that does not is dropped.
@@ -49,7 +49,7 @@ def discover(ctx: Context, library: Sequence[Any], baseline: Candidate, noise: d
              on_round: Callable[[int], None] | None = None) -> Discovery:
     current, chosen, rounds = baseline, [], []
     evaluated: dict[tuple[str, ...], Candidate] = {(): baseline}
-    while len(chosen) < MAX_TERMS and not adequacy.at_floor(current, noise):
+    while len(chosen) < MAX_TERMS and not adequacy.beyond_reach(current, noise):
         if on_round:
             on_round(len(chosen))
         remaining = [t for t in library if t not in chosen]

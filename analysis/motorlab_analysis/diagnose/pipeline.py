@@ -10,12 +10,15 @@ Steps (docs/diagnose.md explains the choices and states the margins):
    all) gives every fit its start, chosen on that fit's training trials;
    then one batched robust Levenberg-Marquardt fits every cause on all
    trials and on every cross-validation fold (evaluation.py).
-4. Combinations (selection.py): when no single cause reaches the noise
-   floor, pairs (then triples) of the causes that earned their parameters
+4. Combinations (selection.py): when the best single cause is not within
+   the earning margin of the noise, pairs (then triples) of the causes that earned their parameters
    alone are fitted jointly, starting from the single fits; a combination
    is named only when every member earns its place on held-out trials.
-5. Discovery (discovery.py): when no named cause or combination reaches the
-   floor, forward stepwise selection of library terms added to the baseline.
+5. Discovery (discovery.py): when the best named cause or combination is not
+   within the earning margin of the noise (adequacy.beyond_reach), forward
+   stepwise selection of library terms added to the baseline. The terms are
+   the verdict when they reach the floor and the named model does not, or
+   beat it by more than the tie margin (pipeline._final_model).
 6. The final model is refitted at the accurate step on all trials and on
    every fold, and scored again on held-out trials, with the heard shot
    times as recorded and after calibrating the held-out trials' own heard
@@ -241,8 +244,8 @@ def _named_search(run: _Run, extensions, progress) -> _Search:
     valid = [base_c] + [c for c in singles if selection.beats(c, base_c)]
     best = selection.pick(valid)
     combos: list[Candidate] = []
-    for stage in ("pairs", "triples"):  # each only while the best valid model misses the floor
-        if adequacy.at_floor(best, run.floor):
+    for stage in ("pairs", "triples"):  # each only while a combination could still earn against the best valid model
+        if adequacy.beyond_reach(best, run.floor):
             break
         progress.enter(stage)
         plan = selection.pair_plan(singles, base_c) if stage == "pairs" else selection.triple_plan(combos, by_members)
@@ -254,9 +257,9 @@ def _named_search(run: _Run, extensions, progress) -> _Search:
 
 
 def _discover(run: _Run, search: _Search, progress) -> None:
-    """Library terms on the baseline, when no named cause or combination reaches the floor."""
+    """Library terms on the baseline, while the best named model or combination is not beyond reach of a better one."""
     library = tuple(getattr(run.model, "terms", ()))
-    if not library or adequacy.at_floor(search.best, run.floor):
+    if not library or adequacy.beyond_reach(search.best, run.floor):
         return
     search.found = discovery.discover(run.ctx, library, search.base_c, run.floor,
                                       on_round=lambda k: progress.enter(f"discovery round {k + 1}"))
@@ -265,14 +268,20 @@ def _discover(run: _Run, search: _Search, progress) -> None:
 
 
 def _final_model(search: _Search, floor: dict[str, float]) -> tuple[Candidate, str]:
-    """The verdict at the search step: (model to refit, "named" | "discovered" | "unexplained")."""
+    """The verdict at the search step: (model to refit, "named" | "discovered" | "unexplained").
+
+    Discovered terms (which earned against the baseline step by step) replace the best named model
+    when they reach the floor and the named one does not, or when both do and the terms' held-out RMS
+    is lower by more than TIE_MARGIN: the same rule ``selection.pick`` applies among named models,
+    with a tie going to the named cause. Otherwise a named model at the floor is the verdict."""
     best, found = search.best, search.found
+    disc = found.best if found is not None and found.terms else None
+    if disc is not None and adequacy.at_floor(disc, floor):
+        if not adequacy.at_floor(best, floor) or disc.heldout.pooled * (1 + TIE_MARGIN) < best.heldout.pooled:
+            return disc, "discovered"
     if adequacy.at_floor(best, floor):
         return best, "named"
-    if found is not None and found.terms and adequacy.at_floor(found.best, floor):
-        return found.best, "discovered"
-    closest = [best] + ([found.best] if found is not None and found.terms else [])
-    return min(closest, key=lambda c: c.heldout.pooled), "unexplained"
+    return min([best] + ([disc] if disc is not None else []), key=lambda c: c.heldout.pooled), "unexplained"
 
 
 def _refit(run: _Run, final: Candidate, method, final_dt, progress) -> tuple[Context, Candidate, Candidate, str]:
