@@ -7,9 +7,9 @@ seeds here (default 301) are not the tests' seeds (21-25, 40-45, 50-51), so
 the tables are a check on data the tests never saw.
 
 The expected verdict follows the contract (docs/spec/measured-data.md):
-the named causes joined by `+`; `discovered` with the hidden terms; for a
-named cause the library re-expresses (viscous, Coulomb) hidden with a term,
-`discovered` with that cause's terms. One rule is the detection limit, not
+the named causes joined by `+`; `discovered` with the hidden terms; a
+named cause hidden with a term: `discovered`, the named cause's parameters
+in `parameters` and the term in `terms`. One rule is the detection limit, not
 a tolerance: an effect whose true model (scored like every candidate,
 `diagnose.pipeline.score`) does not cut the baseline's held-out RMS by the
 earning margin (3 %) cannot earn its parameters on these data, so `none` is
@@ -45,8 +45,6 @@ NAMED = {
     "shot_delay": {"delay": 0.16},
     "viscous_damping": {"b1": 2.0, "b2": 1.5},
 }
-# named causes the library re-expresses term by term (deathstar.terms.as_named)
-AS_TERMS = {"coulomb_friction": {("coulomb", "theta1"): "tau_c1", ("coulomb", "theta2"): "tau_c2"}}
 STANDARD = dict(n_trials=4, duration=6.0, fps=60.0, noise=0.01)
 TERMS = {
     "quadratic_drag(theta1)": {("quadratic_drag", "theta1"): 0.04},
@@ -78,8 +76,9 @@ def scenarios() -> dict[str, dict]:
     # falling over [0, 2 c] starts the motion ~c late; the later shots' heard-time offsets absorb the rest),
     # and a named cause that reaches the floor is the contract's verdict: the data cannot tell them apart.
     out["time_offset"]["mimic"] = ("plate_departure", {"departure_time": 2 * TERMS["time_offset"][("time_offset", "")]}, {})
-    out["coulomb_friction+bearing_viscous"] = dict(STANDARD, effects={**NAMED["coulomb_friction"], ("bearing_viscous", "bearing"): 0.8},
-                                                  causes=["coulomb_friction"])
+    for named, (label, terms) in [("coulomb_friction", ("bearing_viscous", TERMS["bearing_viscous"])),
+                                  ("plate_departure", ("bearing_viscous", TERMS["bearing_viscous"]))]:
+        out[f"{named}+{label}"] = dict(STANDARD, effects={**NAMED[named], **terms}, causes=[named])
     out["null_standard"] = dict(STANDARD, effects={}, causes=[])
     out["null_scarce"] = dict(n_trials=3, duration=6.0, fps=24000 / 1001, noise=0.01, effects={}, causes=[])
     out["null_precise"] = dict(n_trials=3, duration=5.0, fps=240.0, noise=0.002, jitter_s=0.001, effects={}, causes=[])
@@ -94,8 +93,6 @@ def expected(sc: dict) -> tuple[str, dict, dict]:
     causes, params = list(sc["causes"]), {k: v for k, v in sc["effects"].items() if isinstance(k, str)}
     if not terms:
         return ("+".join(sorted(causes)) or "none"), params, {}
-    for c in [c for c in causes if c in AS_TERMS]:  # with a term beside it, a re-expressible cause is its terms
-        terms.update({ft: params.pop(name) for ft, name in AS_TERMS[c].items()})
     return "discovered", params, terms
 
 
@@ -148,6 +145,7 @@ def run(name: str, sc: dict, seed: int) -> dict:
         "true_rms_over_noise": max(true_by[k] / rep["noise_rms_rad"][k] for k in rep["noise_rms_rad"]),
         "rms_over_true": max(rep["extended_rms_rad"][k] / true_by[k] for k in rep["noise_rms_rad"]),
         "baseline_over_true": d.baseline.heldout.pooled / true_pooled,
+        "searched": [r["best"] for r in rep.get("discovery", [])],  # what each discovery round kept or tried last
         "seconds": round(seconds, 1),
     }
 

@@ -12,9 +12,14 @@ runs through the trajectory simulation instead):
    is kept when it earns its coefficient against the current model
    (selection.beats, the same held-out test as the named causes').
 3. Repeat until no term could earn any more (adequacy.beyond_reach), no term earns, or
-   ``MAX_TERMS`` are selected. Then each selected term must still earn
-   against the model without it (a later term can make an earlier one
-   redundant); one that does not is dropped.
+   ``MAX_TERMS`` are selected. Then each member (every selected term, and
+   the named model the search started from, if any) must still earn
+   against the model without it (a later term can make an earlier one, or
+   the named proxy, redundant); one that does not is dropped.
+
+The search starts from the best named model when one earned its
+parameters (else from the baseline), so a named cause the library cannot
+express (a departure ramp, an arm) is found together with a term.
 
 Knows no target by name: the library is the target model's ``terms``.
 """
@@ -45,10 +50,29 @@ def _start(model: Joint, values: dict[str, float], default: float = 0.0) -> np.n
     return np.array([values.get(p.name, default) for p in model.parameters], float)
 
 
-def discover(ctx: Context, library: Sequence[Any], baseline: Candidate, noise: dict[str, float],
+def is_term(m: Any) -> bool:
+    return hasattr(m, "form")
+
+
+def members_of(c: Candidate) -> list[Any]:
+    """The models a candidate is made of: a joint's members, one named extension, or none (the baseline)."""
+    return list(getattr(c.model, "members", [c.model]))
+
+
+def _key(models: Sequence[Any]) -> tuple[str, ...]:
+    return tuple(sorted(m.name for m in models))
+
+
+def discover(ctx: Context, library: Sequence[Any], start: Candidate, noise: dict[str, float],
              on_round: Callable[[int], None] | None = None) -> Discovery:
-    current, chosen, rounds = baseline, [], []
-    evaluated: dict[tuple[str, ...], Candidate] = {(): baseline}
+    """Terms added to ``start`` (the baseline, or the best named model that earned), then pruned.
+
+    Starting from a named model lets a named cause the library cannot express (a departure ramp,
+    an arm) be found together with a term; the backward pass may drop that named model again
+    when it was only a proxy for the terms."""
+    fixed = members_of(start)
+    current, chosen, rounds = start, [], []
+    evaluated: dict[tuple[str, ...], Candidate] = {_key(fixed): start}
     while len(chosen) < MAX_TERMS and not adequacy.beyond_reach(current, noise):
         if on_round:
             on_round(len(chosen))
@@ -60,7 +84,7 @@ def discover(ctx: Context, library: Sequence[Any], baseline: Candidate, noise: d
         models, starts = [], []
         for t in remaining:
             pts, costs = grid[t.name]
-            models.append(Joint(chosen + [t]))
+            models.append(Joint(fixed + chosen + [t]))
             starts.append(_start(models[-1], current.parameters, float(pts[int(np.argmin(costs.sum(axis=1))), 0])))
         probs = [fitting.Problem(m, np.arange(ctx.data.n_trials), ctx.base, ctx.f_scale, ctx.data, ctx.timing_prior_s, ctx.sigma) for m in models]
         fitting.fit_batched(ctx.sim, ctx.data, probs, starts, on_iteration=ctx.tick(f"discovery round {len(chosen) + 1}: screening {len(models)} terms"))
@@ -68,30 +92,31 @@ def discover(ctx: Context, library: Sequence[Any], baseline: Candidate, noise: d
         cands = cross_validate(ctx, [models[j] for j in order], [probs[j].x[: probs[j].n_shared] for j in order],
                                stage=f"discovery round {len(chosen) + 1}: cross-validating")
         for c in cands:
-            evaluated[tuple(sorted(m.name for m in c.model.members))] = c
+            evaluated[_key(c.model.members)] = c
         best = min(cands, key=lambda c: c.heldout.pooled)
         earned = selection.beats(best, current)
-        rounds.append({"tried": [t.name for t in remaining], "screened": [c.name for c in cands],
+        rounds.append({"start": start.name, "tried": [t.name for t in remaining], "screened": [c.name for c in cands],
                        "best": best.name, "heldout_rms_rad": best.heldout.pooled, "earned": earned})
         if not earned:
             break
-        current, chosen = best, list(best.model.members)
-    current, chosen = _prune(ctx, current, chosen, evaluated)
-    return Discovery(current, chosen, rounds)
+        current, chosen = best, [m for m in best.model.members if is_term(m)]
+    current = _prune(ctx, current, evaluated)
+    return Discovery(current, [m for m in members_of(current) if is_term(m)], rounds)
 
 
-def _prune(ctx: Context, current: Candidate, chosen: list, evaluated: dict) -> tuple[Candidate, list]:
-    """Drop a selected term the model does not beat the model without (backward check, one pass)."""
-    if len(chosen) < 2:
-        return current, chosen
-    for t in list(chosen):
-        rest = [m for m in chosen if m is not t]
-        key = tuple(sorted(m.name for m in rest))
-        sub = evaluated.get(key)
+def _prune(ctx: Context, current: Candidate, evaluated: dict) -> Candidate:
+    """Drop a member (a term, or the named model discovery started from) that the model does not
+    beat the model without (backward check, repeated until every member earns)."""
+    members = members_of(current)
+    if not any(is_term(m) for m in members) or len(members) < 2:
+        return current
+    for m in members:
+        rest = [x for x in members if x is not m]
+        sub = evaluated.get(_key(rest))
         if sub is None:
             model = Joint(rest)
-            sub = cross_validate(ctx, [model], [_start(model, current.parameters)], stage="discovery: checking each term still earns")[0]
-            evaluated[key] = sub
+            sub = cross_validate(ctx, [model], [_start(model, current.parameters)], stage="discovery: checking each member still earns")[0]
+            evaluated[_key(rest)] = sub
         if not selection.beats(current, sub):
-            return _prune(ctx, sub, rest, evaluated)
-    return current, chosen
+            return _prune(ctx, sub, evaluated)
+    return current

@@ -59,6 +59,8 @@ def write_extension(diagnosis: "Diagnosis", path: str | Path) -> Path:
     file always simulates what ``extended_rms_rad`` scored."""
     rep, model = diagnosis.report, targets.measured_model(diagnosis.target)
     cause, params, terms = diagnosis.model_verdict
+    if cause == "discovered" and params:  # terms beside named causes: the file names the causes it applies
+        cause = "+".join(sorted(m.name for m in discovery.members_of(diagnosis.chosen) if not discovery.is_term(m)))
     terms = [(t.form, t.coordinate, float(v)) for t, v in terms]
     fitted_on = {
         "dataset": str(diagnosis.dataset.path),
@@ -257,14 +259,23 @@ def _named_search(run: _Run, extensions, progress) -> _Search:
 
 
 def _discover(run: _Run, search: _Search, progress) -> None:
-    """Library terms on the baseline, while the best named model or combination is not beyond reach of a better one."""
+    """Library terms, while the best named model is not beyond reach of a better one: first added to
+    the baseline; when that does not get beyond reach and a named model earned, added to that model
+    too (a named cause the library cannot express, beside a term). Of the two, ``selection.pick``'s."""
     library = tuple(getattr(run.model, "terms", ()))
     if not library or adequacy.beyond_reach(search.best, run.floor):
         return
-    search.found = discovery.discover(run.ctx, library, search.base_c, run.floor,
-                                      on_round=lambda k: progress.enter(f"discovery round {k + 1}"))
-    if search.found.best is not search.base_c:
-        search.evaluated.append(search.found.best)
+    starts = [search.base_c] + ([search.best] if search.best is not search.base_c else [])
+    results: list[discovery.Discovery] = []
+    for start in starts:
+        results.append(discovery.discover(run.ctx, library, start, run.floor, on_round=lambda k: progress.enter(f"discovery round {k + 1}")))
+        if results[-1].terms and adequacy.beyond_reach(results[-1].best, run.floor):
+            break
+    with_terms = [r for r in results if r.terms]
+    found = next(r for r in with_terms if r.best is selection.pick([w.best for w in with_terms])) if with_terms else results[0]
+    found.rounds = [row for r in results for row in r.rounds]
+    search.found = found
+    search.evaluated += [r.best for r in with_terms]
 
 
 def _final_model(search: _Search, floor: dict[str, float]) -> tuple[Candidate, str]:
@@ -371,14 +382,24 @@ def diagnose(
 
 
 def _verdict(chosen: Candidate, model: Any, base: Any) -> tuple[str, dict[str, float], list]:
-    """(cause, named parameters, [(term, coefficient)]) of a model, in the spec's terms."""
-    members = getattr(chosen.model, "members", [])
-    if not (members and all(hasattr(m, "form") for m in members)):  # the baseline or named causes
+    """(cause, named parameters, [(term, coefficient)]) of a model, in the spec's terms.
+
+    Terms with named causes beside them (discovery started from a named model): ``discovered``, with
+    the named causes' parameters in ``parameters`` and the rest in ``terms``, unless the terms
+    re-express other named causes, when the whole is that compound cause."""
+    members = discovery.members_of(chosen)
+    terms = [m for m in members if discovery.is_term(m)]
+    if not terms:  # the baseline or named causes
         return chosen.name, dict(chosen.parameters), []
-    named = model.named_equivalent(chosen.parameters, base) if hasattr(model, "named_equivalent") else None
-    if named is not None:  # a term set that re-expresses a named cause is reported as that cause
-        return named[0], named[1], []
-    return "discovered", {}, [(t, chosen.parameters[t.name]) for t in chosen.model.members]
+    named = [m for m in members if not discovery.is_term(m)]
+    named_params = {p.name: chosen.parameters[p.name] for m in named for p in m.parameters}
+    coefficients = {t.name: chosen.parameters[t.name] for t in terms}
+    equivalent = model.named_equivalent(coefficients, base) if hasattr(model, "named_equivalent") else None
+    if equivalent is not None and not set(equivalent[0].split("+")) & {m.name for m in named}:
+        # a term set that re-expresses a named cause is reported as that cause
+        names = sorted(equivalent[0].split("+") + [m.name for m in named])
+        return "+".join(names), {**named_params, **equivalent[1]}, []
+    return "discovered", named_params, [(t, chosen.parameters[t.name]) for t in terms]
 
 
 def score(diagnosis: Diagnosis, extension: Any, values: dict[str, float], dt: float | None = SEARCH_DT, method: str = "rk4",
