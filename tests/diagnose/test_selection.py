@@ -98,3 +98,44 @@ def test_discovered_terms_replace_a_named_proxy_only_when_clearly_better():
     assert _final_model(_Search(base, [], miss, Discovery(far, ["t"])), noise) == (far, "unexplained")
     # no terms selected: the named model decides alone
     assert _final_model(_Search(base, [], proxy, Discovery(base, [])), noise) == (proxy, "named")
+
+
+def test_terms_beside_a_named_cause_are_reported_in_the_spec_terms():
+    """Discovery that started from a named model: the named part's parameters, the terms as terms;
+    terms that re-express another named cause make the whole a compound named cause."""
+    from deathstar import terms
+    from deathstar.measured import MODEL
+    from motorlab_analysis.diagnose.evaluation import Joint
+    from motorlab_analysis.diagnose.pipeline import _verdict
+    from motorlab_analysis.diagnose.targets import load_extensions
+
+    (ramp,) = load_extensions(["plate_departure"])
+    base = MODEL.base_params({}, 0.1)
+    s = Score(0.01, {}, [0.01])
+    bearing = terms.find("bearing_viscous", "bearing")
+    mixed = Candidate("x", Joint([ramp, bearing]), 2, {"departure_time": 0.1, bearing.name: 0.8}, s, s, [])
+    assert _verdict(mixed, MODEL, base) == ("discovered", {"departure_time": 0.1}, [(bearing, 0.8)])
+    c1, c2 = terms.find("coulomb", "theta1"), terms.find("coulomb", "theta2")
+    both = Candidate("y", Joint([ramp, c1, c2]), 3, {"departure_time": 0.1, c1.name: 0.5, c2.name: 0.4}, s, s, [])
+    assert _verdict(both, MODEL, base) == ("coulomb_friction+plate_departure", {"departure_time": 0.1, "tau_c1": 0.5, "tau_c2": 0.4}, [])
+
+
+def _per_angle(name, trials_theta1, trials_theta2, n_params=1):
+    t1, t2 = np.asarray(trials_theta1, float), np.asarray(trials_theta2, float)
+    by_trial = list(np.sqrt((t1**2 + t2**2) / 2))
+    s = Score(float(np.sqrt(np.mean((t1**2 + t2**2) / 2))), {"theta1": float(np.sqrt(np.mean(t1**2))), "theta2": float(np.sqrt(np.mean(t2**2)))},
+              by_trial, [{"theta1": a, "theta2": b} for a, b in zip(t1, t2)])
+    return Candidate(name, None, n_params, {}, s, s, [])
+
+
+def test_an_effect_on_one_angle_earns_on_that_angle():
+    """A hinge parameter cuts theta2 by 8 % and leaves theta1 alone: pooled over both angles that is
+    under 5 %, and on some trials under the margin; on theta2 it earns."""
+    ref = _per_angle("coulomb_friction", [0.0100] * 4, [0.0110, 0.0112, 0.0108, 0.0111], 2)
+    pair = _per_angle("arm_inertia+coulomb_friction", [0.0100] * 4, [0.0101, 0.0102, 0.0100, 0.0101], 3)
+    assert beats(pair, ref)
+    # the same cut on theta2 bought with a 5 % loss on theta1 does not earn
+    trade = _per_angle("x", [0.0105] * 4, [0.0101, 0.0102, 0.0100, 0.0101], 3)
+    assert not beats(trade, ref)
+    # a 2 % cut on one angle stays inside the margin
+    assert not beats(_per_angle("y", [0.0100] * 4, [0.0108, 0.0110, 0.0106, 0.0109], 3), ref)

@@ -52,6 +52,7 @@ class Score:
     pooled: float
     by_output: dict[str, float]
     by_trial: list[float]
+    by_trial_output: list[dict[str, float]] = field(default_factory=list)  # per trial, per output
 
 
 @dataclass
@@ -119,7 +120,8 @@ def rms(residuals: Sequence[np.ndarray]) -> tuple[float, list[float]]:
 def score(ctx: Context, predictions: Sequence[np.ndarray]) -> Score:
     res = [ctx.data.residuals(i, predictions[i]) for i in range(ctx.data.n_trials)]
     pooled, per = rms(res)
-    return Score(pooled, dict(zip(ctx.outputs, per)), [rms([r])[0] for r in res])
+    per_trial = [rms([r]) for r in res]
+    return Score(pooled, dict(zip(ctx.outputs, per)), [t[0] for t in per_trial], [dict(zip(ctx.outputs, t[1])) for t in per_trial])
 
 
 def calibrated_predictions(ctx: Context, items: Sequence[tuple[int, Any, dict]], stage: str = "calibrating heard times") -> list[np.ndarray]:

@@ -11,7 +11,7 @@ from .adequacy import FLOOR_FACTOR
 from .evaluation import jackknife_se
 from .noise import OUTLIER_K
 from .pipeline import Diagnosis
-from .selection import REL_MARGIN
+from .selection import REL_MARGIN, TIE_MARGIN
 
 
 def write_json(diagnosis: Diagnosis, path: str | Path) -> Path:
@@ -63,7 +63,9 @@ def print_summary(diagnosis: Diagnosis, console) -> None:
     if cause == "none":
         console.print(f"[bold]Cause: none[/] - no model cut the held-out RMS by {REL_MARGIN:.0%} (pooled and on the median trial).")
     elif cause == "discovered":
-        console.print(f"[bold]Cause: discovered[/] (no named cause or combination reached the noise floor)  {_fmt_terms(rep['terms'])}")
+        beside = f"{_fmt_params(rep['parameters'])}; " if rep["parameters"] else ""
+        console.print(f"[bold]Cause: discovered[/] (library terms reach the noise floor where no named model does, or beat the best named one "
+                      f"by more than {TIE_MARGIN:.0%})  {beside}{_fmt_terms(rep['terms'])}")
     elif cause == "unexplained":
         g = rep["gap"]
         close = rep["closest"]

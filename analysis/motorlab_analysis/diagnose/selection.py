@@ -4,7 +4,8 @@
 reference (the baseline, or the same model without one of its members) when
 it cuts the calibrated held-out RMS by more than ``REL_MARGIN`` of the
 reference's, both pooled over all trials AND on the median trial (per-trial
-RMS ratio). The second part stops one chaotic trial, whose late divergence a
+RMS ratio): on both outputs together, or on one output while no output gets
+worse by more than the margin. The second part stops one chaotic trial, whose late divergence a
 small parameter change happens to reduce, from carrying a whole dataset.
 
 A combination is named only when every member earns its place: the joint
@@ -24,11 +25,24 @@ REL_MARGIN = 0.03  # a model must cut the held-out RMS by 3 % of the reference's
 TIE_MARGIN = 0.01  # candidates within 1 % of the best count as tied; fewer parameters wins
 
 
+def _cuts(c: float, ref: float, c_trials, ref_trials, margin: float) -> bool:
+    ratios = np.array(c_trials) / np.maximum(np.array(ref_trials), 1e-300)
+    return bool(c < (1 - margin) * ref and np.median(ratios) < 1 - margin)
+
+
 def beats(c: Candidate, ref: Candidate, margin: float = REL_MARGIN) -> bool:
-    """Held-out improvement beyond the margin, pooled and on the median trial."""
-    pooled = c.heldout.pooled < (1 - margin) * ref.heldout.pooled
-    ratios = np.array(c.heldout.by_trial) / np.maximum(np.array(ref.heldout.by_trial), 1e-300)
-    return bool(pooled and np.median(ratios) < 1 - margin)
+    """Held-out improvement beyond the margin, pooled and on the median trial: over all outputs, or on
+    one output while no other gets worse by more than the margin (a hinge parameter acts on theta2
+    alone, and pooling both angles would halve its effect)."""
+    a, b = c.heldout, ref.heldout
+    if _cuts(a.pooled, b.pooled, a.by_trial, b.by_trial, margin):
+        return True
+    if not (a.by_trial_output and b.by_trial_output) or a.pooled >= b.pooled:
+        return False
+    if any(a.by_output[k] > (1 + margin) * b.by_output[k] for k in b.by_output):
+        return False
+    return any(_cuts(a.by_output[k], b.by_output[k], [t[k] for t in a.by_trial_output], [t[k] for t in b.by_trial_output], margin)
+               for k in b.by_output)
 
 
 def members(c: Candidate) -> tuple[str, ...]:
