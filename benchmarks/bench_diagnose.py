@@ -14,6 +14,7 @@ share the 2 cores; CPU time and per-stage times are printed too.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 import time
@@ -52,9 +53,11 @@ def main() -> int:
         for _ in range(3):
             dynamics.simulate_events(shots, t, dt=SEARCH_DT)
         unit = (time.perf_counter() - t0) / 3
+        load_before = os.getloadavg()
         t0, c0 = time.perf_counter(), time.process_time()
         d = diagnose(Path(tmp) / "ds")
         elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+        load_after = os.getloadavg()
     result = {
         "dataset": f"6 trials x 10 s at 60 fps, hidden {which}: {({str(k): v for k, v in EFFECTS[which].items()})}",
         "found": [d.report["cause"], d.report["parameters"], d.report["terms"]],
@@ -65,6 +68,8 @@ def main() -> int:
         "single_simulation_s": round(unit, 4),
         "ratio_diagnose_over_single_simulation": round(elapsed / unit, 1),
         "trial_simulations": d.n_simulated_rows,
+        "load_average_1_5_15_before": [round(x, 2) for x in load_before],  # other jobs on the 2 cores inflate the wall time
+        "load_average_1_5_15_after": [round(x, 2) for x in load_after],
         "goal_s": GOAL_S,
         "meets_goal": elapsed <= GOAL_S,
     }
