@@ -12,7 +12,8 @@ named cause hidden with a term: `discovered`, the named cause's parameters
 in `parameters` and the term in `terms`. One rule is the detection limit, not
 a tolerance: an effect whose true model (scored like every candidate,
 `diagnose.pipeline.score`) does not cut the baseline's held-out RMS by the
-earning margin (3 %) cannot earn its parameters on these data, so `none` is
+earning margin (3 %), on both angles or on one, cannot earn its parameters
+on these data, so `none` is
 the right verdict for it. Beside the verdict, every row reports the true
 model's held-out RMS over the noise and the final model's over the true
 model's ("the final model at the true model's noise floor").
@@ -128,7 +129,9 @@ def run(name: str, sc: dict, seed: int) -> dict:
         true_pooled, true_by = oracle(d, sc)
     rep = d.report
     cause, params, want_terms = expected(sc)
-    detectable = true_pooled < (1 - REL_MARGIN) * d.baseline.heldout.pooled
+    # the earning test's two forms (selection.beats), pooled over trials: both angles, or one angle
+    base = d.baseline.heldout
+    detectable = true_pooled < (1 - REL_MARGIN) * base.pooled or any(true_by[k] < (1 - REL_MARGIN) * base.by_output[k] for k in true_by)
     if not detectable:
         cause, params, want_terms = "none", {}, {}
     got_terms = {(t["form"], t["coordinate"] or ""): t["coefficient"] for t in rep["terms"]}
@@ -157,7 +160,7 @@ def table(results: list[dict]) -> str:
     ]
     for r in results:
         errs = ", ".join(f"{k} {v:+.1%}" for k, v in r["errors"].items()) or "-"
-        exp = r["expect"] + ("" if r["detectable"] else " (below the limit)")
+        exp = r["expect"] + ("" if r["detectable"] or not r["truth"] else " (below the limit)")
         lines.append(f"| {r['scenario']} | {r['seed']} | {exp} | {r['cause']} | {'yes' if r['right'] else '**no**'} | {errs} | "
                      f"{r['baseline_over_true']:.3f} | {r['true_rms_over_noise']:.3f} | {r['rms_over_noise']:.3f}"
                      f"{'' if r['at_noise_floor'] else ' **above**'} | {r['rms_over_true']:.3f} | {r['seconds']:.0f} |")

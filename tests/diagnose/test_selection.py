@@ -50,7 +50,9 @@ def test_a_combination_is_named_only_when_every_member_earns():
     assert pick([base, a, b, ab]) is ab
     # within the tie margin, fewer parameters wins
     assert pick([base, _cand("a", [0.0100] * 3), _cand("a+b", [0.00995] * 3, 2)]).name == "a"
-    assert triple_plan([ab], by) == []  # a triple needs all three of its pairs to have earned
+    # triples: the best pair whose members earned, with each other cause fitted alone added
+    assert triple_plan([ab], by) == [("a", "b", "c")]
+    assert triple_plan([passenger], by) == []  # no pair earned: no triple
 
 
 def test_residual_wrap_and_loss():

@@ -106,17 +106,21 @@ def discover(ctx: Context, library: Sequence[Any], start: Candidate, noise: dict
 
 def _prune(ctx: Context, current: Candidate, evaluated: dict) -> Candidate:
     """Drop a member (a term, or the named model discovery started from) that the model does not
-    beat the model without (backward check, repeated until every member earns)."""
+    beat the model without (backward check, repeated until every member earns).
+
+    Each model without one member is refitted from the current model's values (one batched fit) and
+    the better of that and any earlier fit is the reference: a reference stuck in a poor minimum (a
+    triple's friction-damping trade-off) would let a tiny term earn by merely moving the fit out of it."""
     members = members_of(current)
     if not any(is_term(m) for m in members) or len(members) < 2:
         return current
-    for m in members:
-        rest = [x for x in members if x is not m]
-        sub = evaluated.get(_key(rest))
-        if sub is None:
-            model = Joint(rest)
-            sub = cross_validate(ctx, [model], [_start(model, current.parameters)], stage="discovery: checking each member still earns")[0]
-            evaluated[_key(rest)] = sub
+    rests = [[x for x in members if x is not m] for m in members]
+    models = [Joint(rest) for rest in rests]
+    refits = cross_validate(ctx, models, [_start(m, current.parameters) for m in models], stage="discovery: checking each member still earns")
+    for rest, refit in zip(rests, refits):
+        old = evaluated.get(_key(rest))
+        sub = refit if old is None or refit.heldout.pooled < old.heldout.pooled else old
+        evaluated[_key(rest)] = sub
         if not selection.beats(current, sub):
             return _prune(ctx, sub, evaluated)
     return current

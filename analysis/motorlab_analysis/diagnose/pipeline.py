@@ -168,7 +168,10 @@ def _combinations(ctx, plan, by_members, by_name, stage) -> list[Candidate]:
     models, starts = [], []
     for names in plan:
         model = Joint([by_name[n].model for n in names])
-        parts = [by_members[tuple(names[:-1])], by_name[names[-1]]]  # the fits of all but the last member, and of the last
+        # start from the best fit of all members but one (pair_plan fits every pair a triple needs), and the one alone
+        subs = [(tuple(n for n in names if n != left), left) for left in names]
+        sub, left = min(((k, x) for k, x in subs if k in by_members), key=lambda kx: by_members[kx[0]].heldout.pooled)
+        parts = [by_members[sub], by_name[left]]
         models.append(model)
         starts.append(_joint_starts(model, parts))
     cands = cross_validate(ctx, models, starts, stage=stage) if models else []
@@ -271,6 +274,10 @@ def _discover(run: _Run, search: _Search, progress) -> None:
         results.append(discovery.discover(run.ctx, library, start, run.floor, on_round=lambda k: progress.enter(f"discovery round {k + 1}")))
         if results[-1].terms and adequacy.beyond_reach(results[-1].best, run.floor):
             break
+    for r in results:  # the backward pass refitted the named model better than its search fit (out of a poor minimum)
+        if not r.terms and r.best is not search.base_c and r.best.heldout.pooled < search.best.heldout.pooled:
+            search.best = r.best
+            search.evaluated.append(r.best)
     with_terms = [r for r in results if r.terms]
     found = next(r for r in with_terms if r.best is selection.pick([w.best for w in with_terms])) if with_terms else results[0]
     found.rounds = [row for r in results for row in r.rounds]

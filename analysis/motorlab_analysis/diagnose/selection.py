@@ -77,7 +77,15 @@ def pair_plan(singles: Sequence[Candidate], baseline: Candidate) -> list[tuple[s
 
 
 def triple_plan(pairs: Sequence[Candidate], by_members: dict[tuple[str, ...], Candidate]) -> list[tuple[str, str, str]]:
-    """Triples all of whose pairs were fitted and earned their members."""
-    good = {members(c) for c in pairs if every_member_earns(c, by_members)}
-    names = sorted({n for m in good for n in m})
-    return [t for t in combinations(names, 3) if all(tuple(sorted(p)) in good for p in combinations(t, 2))]
+    """Triples worth a joint fit: the best pair whose members all earned, with each other cause added
+    (a pair's fit can miss while the triple is right: with Coulomb friction, a ramp and viscous damping
+    hidden, the friction+ramp pair fell into a poor minimum), and the triples all of whose pairs earned."""
+    good = [c for c in pairs if every_member_earns(c, by_members)]
+    if not good:
+        return []
+    names = sorted({k[0] for k in by_members if len(k) == 1})
+    best = members(min(good, key=lambda c: c.heldout.pooled))
+    plan = {tuple(sorted(best + (n,))) for n in names if n not in best}
+    sets = {members(c) for c in good}
+    plan |= {t for t in combinations(sorted({n for m in sets for n in m}), 3) if all(p in sets for p in combinations(t, 2))}
+    return sorted(plan)
