@@ -14,7 +14,10 @@ a tolerance: an effect whose true model (scored like every candidate,
 `diagnose.pipeline.score`) does not cut the baseline's held-out RMS by the
 earning margin (3 %), on both angles or on one, cannot earn its parameters
 on these data, so `none` is
-the right verdict for it. Beside the verdict, every row reports the true
+the right verdict for it; likewise a member of a compound effect whose
+removal from the true model does not raise its held-out RMS by the margin
+is masked by the others and left out of the expected verdict (the table
+says so). Beside the verdict, every row reports the true
 model's held-out RMS over the noise and the final model's over the true
 model's ("the final model at the true model's noise floor").
 
@@ -115,6 +118,21 @@ def oracle(d, sc: dict) -> tuple[float, dict]:
     return pipeline.score(d, truth, values)
 
 
+def _earns(a: tuple[float, dict], b: tuple[float, dict], margin: float) -> bool:
+    """The earning test's two forms (selection.beats), pooled over trials: both angles, or one angle."""
+    return a[0] < (1 - margin) * b[0] or any(a[1][k] < (1 - margin) * b[1][k] for k in a[1])
+
+
+def _members(sc: dict) -> list:
+    return list(sc["causes"]) + [k for k in sc["effects"] if isinstance(k, tuple)]
+
+
+def _without(sc: dict, *members) -> dict:
+    """The scenario with some hidden members (named causes by name, terms by (form, coordinate)) left out."""
+    gone = {q for m in members if isinstance(m, str) for q in NAMED[m]} | {m for m in members if isinstance(m, tuple)}
+    return {**sc, "causes": [c for c in sc["causes"] if c not in members], "effects": {k: v for k, v in sc["effects"].items() if k not in gone}}
+
+
 def run(name: str, sc: dict, seed: int) -> dict:
     from hidden_effects import make_dataset
     from motorlab_analysis.diagnose import diagnose
@@ -127,13 +145,11 @@ def run(name: str, sc: dict, seed: int) -> dict:
         d = diagnose(Path(tmp) / "ds")
         seconds = time.perf_counter() - t0
         true_pooled, true_by = oracle(d, sc)
+        base = d.baseline.heldout
+        detectable = _earns((true_pooled, true_by), (base.pooled, base.by_output), REL_MARGIN)
+        masked = [m for m in _members(sc) if len(_members(sc)) > 1 and not _earns((true_pooled, true_by), oracle(d, _without(sc, m)), REL_MARGIN)]
     rep = d.report
-    cause, params, want_terms = expected(sc)
-    # the earning test's two forms (selection.beats), pooled over trials: both angles, or one angle
-    base = d.baseline.heldout
-    detectable = true_pooled < (1 - REL_MARGIN) * base.pooled or any(true_by[k] < (1 - REL_MARGIN) * base.by_output[k] for k in true_by)
-    if not detectable:
-        cause, params, want_terms = "none", {}, {}
+    cause, params, want_terms = expected(_without(sc, *masked)) if detectable else ("none", {}, {})
     got_terms = {(t["form"], t["coordinate"] or ""): t["coefficient"] for t in rep["terms"]}
     want_terms = {(f, c or ""): v for (f, c), v in want_terms.items()}
     errs = {k: rep["parameters"][k] / v - 1 for k, v in params.items() if k in rep["parameters"] and v}
@@ -141,6 +157,7 @@ def run(name: str, sc: dict, seed: int) -> dict:
     right = rep["cause"] == cause and set(rep["parameters"]) == set(params) and set(got_terms) == set(want_terms)
     return {
         "scenario": name, "seed": seed, "expect": cause, "detectable": bool(detectable), "cause": rep["cause"], "right": bool(right),
+        "masked": ["{}({})".format(*m) if isinstance(m, tuple) else m for m in masked],
         "parameters": rep["parameters"], "terms": rep["terms"], "truth": {str(k): v for k, v in sc["effects"].items()},
         "worst_rel_error": max([abs(e) for e in list(errs.values()) + list(term_errs.values())], default=0.0),
         "errors": {**errs, **term_errs}, "at_noise_floor": rep["at_noise_floor"],
@@ -161,6 +178,7 @@ def table(results: list[dict]) -> str:
     for r in results:
         errs = ", ".join(f"{k} {v:+.1%}" for k, v in r["errors"].items()) or "-"
         exp = r["expect"] + ("" if r["detectable"] or not r["truth"] else " (below the limit)")
+        exp += "".join(f" ({m} masked)" for m in r.get("masked", []))
         lines.append(f"| {r['scenario']} | {r['seed']} | {exp} | {r['cause']} | {'yes' if r['right'] else '**no**'} | {errs} | "
                      f"{r['baseline_over_true']:.3f} | {r['true_rms_over_noise']:.3f} | {r['rms_over_noise']:.3f}"
                      f"{'' if r['at_noise_floor'] else ' **above**'} | {r['rms_over_true']:.3f} | {r['seconds']:.0f} |")
@@ -183,9 +201,12 @@ def main(argv=None) -> int:
                     help="raw results file (rewritten after every scenario, so a partial run keeps what it measured)")
     ap.add_argument("--table-from", type=Path, nargs="+", help="rebuild the table from raw results files instead of running")
     args = ap.parse_args(argv)
-    if args.table_from:
-        return _write([r for f in args.table_from for r in json.loads(f.read_text())], args)
     todo = scenarios()
+    if args.table_from:
+        # later files replace earlier rows of the same scenario and seed (a re-run after a change)
+        rows = {(r["scenario"], r["seed"]): r for f in args.table_from for r in json.loads(f.read_text())}
+        order = {n: i for i, n in enumerate(todo)}
+        return _write(sorted(rows.values(), key=lambda r: (r["seed"], order.get(r["scenario"], len(order)))), args)
     if args.only:
         names = [n.strip() for n in args.only.split(",")]
         bad = [n for n in names if n not in todo]
