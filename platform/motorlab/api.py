@@ -199,6 +199,9 @@ class Target(ABC):
 
         The host calls ``apply_hit("activator", 0.0)`` when it registers the
         activator hit, before motion: the activator should leave the screen.
+        During the activator delay (before any ``step(t > 0)``) the target is
+        held in its pose at 0 and hits on its elements are applied with their
+        own, negative, trial times.
         """
 
     @abstractmethod
