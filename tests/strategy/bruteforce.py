@@ -20,9 +20,11 @@ from sensors.simrig.shooter import SyntheticShooter
 POLL_HZ = 120.0  # the rig polls at the frame rate (60 Hz); finer keeps the first look within 8 ms
 
 
-def brute_trial(sc, policy: str, seed: int) -> tuple[float, int, int]:
+def brute_trial(sc, policy: str, seed: int, record: list | None = None, poll_hz: float = POLL_HZ) -> tuple[float, int, int]:
     """(completion s or NaN on time-out, shots, misses) of one shooter under ``policy``
-    (a fixed order like "4,3,2,1,5", or "highest_first"/"nearest_next", the rig's own adaptive rules)."""
+    (a fixed order like "4,3,2,1,5", or "highest_first"/"nearest_next", the rig's own adaptive rules).
+
+    ``record``: each shot is appended as (pulse, HitResult, what apply_hit returned or None)."""
     if policy == "highest_first":
         cfg = replace(sc.shooter, strategy="highest_first", plate4_first=True)
     elif policy == "nearest_next":
@@ -42,7 +44,7 @@ def brute_trial(sc, policy: str, seed: int) -> tuple[float, int, int]:
     pending, shots, misses, k = [], 0, 0, 0
     while True:
         k += 1
-        t = k / POLL_HZ
+        t = k / poll_hz
         if t > sc.timeout_s:
             return math.nan, shots, misses
         target.step(t)
@@ -50,10 +52,13 @@ def brute_trial(sc, policy: str, seed: int) -> tuple[float, int, int]:
             pending.remove(p)
             shots += 1
             res = target.hit_test(p.x, p.y, p.t_on_s)
+            effect = None
             if res.target_id is None:
                 misses += 1
             else:
-                target.apply_hit(res.target_id, p.t_on_s)
+                effect = target.apply_hit(res.target_id, p.t_on_s)
+            if record is not None:
+                record.append((p, res, effect))
         if target.finished():
             return float(np.max(target.live.departures)), shots, misses
         pending.extend(shooter.advance(t, view))

@@ -29,6 +29,9 @@ def register(sub) -> None:
     p.add_argument("--condition", metavar="NAME", help="apply this protocol condition's target parameters")
     p.add_argument("--extension", metavar="EXT.json", help="correct the target's physics with this model-extension file "
                    "(from `platform diagnose --extension-out`)")
+    p.add_argument("--shooter-logs", nargs="+", metavar="LOG.mcap", help="fit the shooter's timing (reaction, decision "
+                   "between shots) and aiming (scatter, lapses) to the shots in these session logs (or folders of them); "
+                   "its other parameters stay the protocol's")
     p.add_argument("--policies", metavar="LIST", help="only these policies, separated by ';' (e.g. '4,1,5,2,3;highest_first')")
     p.add_argument("--figures", metavar="DIR", help="write the figures here (default: beside the table)")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
@@ -66,6 +69,22 @@ def _terminal_table(df, title):
     return t
 
 
+def _write_fit(fit, out: Path, df) -> str:
+    """The fitted shooter beside the table; with the rig's own rule in the study, its simulated miss rate
+    against the observed one (a check of the fit)."""
+    import json
+
+    path = out.with_name(out.stem + "_shooter.json")
+    doc = fit.as_dict()
+    rig = df[df["policy"] == "highest_first"]
+    if len(rig):
+        doc["simulated_highest_first_miss_per_shot"] = float(rig["miss_per_shot"].iloc[0])
+        print(f"  the fitted shooter under highest_first (the rig shooter's rule): {doc['simulated_highest_first_miss_per_shot']:.3f} "
+              f"misses per shot simulated, {fit.observed['miss_per_shot']:.3f} observed")
+    path.write_text(json.dumps(doc, indent=1, default=list))
+    return str(path)
+
+
 def run(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -90,6 +109,15 @@ def run(args) -> int:
     if args.condition and not args.protocol:
         raise BadInput("--condition needs a PROTOCOL.yaml whose conditions to choose from")
     sc = from_protocol(args.protocol, args.condition, args.extension) if args.protocol else scenario(extension=args.extension)
+    fit = None
+    if args.shooter_logs:
+        from dataclasses import replace
+
+        from ..strategy.fit import fit_shooter
+
+        fit = fit_shooter(args.shooter_logs, base=sc.shooter)
+        sc = replace(sc, shooter=fit.config)
+        print(fit.describe())
     fig_dir = Path(args.figures) if args.figures else out.parent
     if not args.no_figures:
         fig_dir.mkdir(parents=True, exist_ok=True)
@@ -108,6 +136,8 @@ def run(args) -> int:
     else:
         df.to_csv(out, index=False, float_format="%.6g")
     written = [str(out)]
+    if fit is not None:
+        written.append(_write_fit(fit, out, df))
     if not args.no_figures:
         stem = out.stem
         for name, fn in ((f"{stem}_completion.png", plot_completion), (f"{stem}_outcome_map.png", plot_outcome_map)):

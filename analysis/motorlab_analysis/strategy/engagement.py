@@ -6,7 +6,9 @@ rig's (plugins/sensors/simrig/shooter.py), rewritten over arrays of trials
 with the same rules: a lognormal reaction time once the plates are seen
 (``display_lag_s`` after motion starts) and a lognormal decision time
 after each shot; a target chosen by the policy among the plates that are up
-and not shot at within ``confirm_s``; its velocity from two looks 50 ms
+and not shot at within ``confirm_s`` (with none, the shooter waits until the
+first of those has been up ``confirm_s`` after its shot, concludes it missed
+and reacts a reaction time later); its velocity from two looks 50 ms
 apart; a minimum-jerk swing whose duration follows Fitts' law to the lead
 point, the shot no sooner than ``min_shot_interval_s`` after the last; a
 last look ``correction_s`` before the shot re-predicts the lead; endpoint
@@ -37,7 +39,6 @@ from .policies import choose
 from .scenario import Scenario, plate_px
 
 VELOCITY_BASELINE_S = 0.05  # the shooter's two looks (shooter.VELOCITY_BASELINE_S)
-WAIT_STEP_S = 0.05  # with nothing to engage, the shooter looks again this much later
 TAIL_S = 1.5  # simulated after the last departure to see whether the star spins over (on the Fig. 11 sweep 1.5 s finds every spin-over 8 s finds)
 TAIL_FPS = 100.0
 SPREAD_AFTER_S = 1.0  # the sensitivity measure: the star's state this long after the last shot
@@ -148,10 +149,11 @@ def engage(sc: Scenario, policy: tuple[int, ...] | str, n: int, rng: np.random.G
     while live.size:
         i = live
         up = ~np.isfinite(hit[i])
-        # Nothing to engage (every plate up was just shot at): look again in steps, as the rig's shooter.
+        # Nothing to engage (every plate up was just shot at): as the rig's shooter, wait until confirm_s has
+        # passed for the first of them, conclude it missed, and react a reaction time later.
         expiry = np.where(up, shot_at[i] + cfg.confirm_s, np.inf).min(axis=1)
-        wait = np.maximum(np.ceil((expiry - t_ready[i]) / WAIT_STEP_S - 1e-9), 0.0)
-        t_ready[i] += wait * WAIT_STEP_S
+        w = np.flatnonzero(expiry > t_ready[i])
+        t_ready[i[w]] = expiry[w] + _lognormal(rng, cfg.reaction_median_s, cfg.reaction_sigma, w.size)
         ok = up & (t_ready[i][:, None] >= shot_at[i] + cfg.confirm_s - 1e-12)
         late = (t_ready[i] > sc.timeout_s) | (shots[i] >= MAX_SHOTS)
         status[i[late]] = TIMEOUT
