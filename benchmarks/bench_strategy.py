@@ -40,15 +40,21 @@ from motorlab_analysis.strategy.study import run_study, run_task  # noqa: E402
 GOAL_S = 60.0
 
 
+def load() -> str:
+    """The machine's load average (1, 5, 15 min): timings on a shared machine mean little without it."""
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg()) + f" on {os.cpu_count()} cores"
+
+
 def bench_study(shooters: int, workers: int) -> None:
     sc = scenario()
     run_study(sc, 64, seed=1, policy_names=["4,1,5,2,3", "highest_first"])  # compile / load the cache first
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     serial = run_study(sc, shooters, seed=1)
-    t_serial = time.perf_counter() - t0
+    t_serial, cpu = time.perf_counter() - t0, time.process_time() - c0
     n = len(serial.table) * shooters
     print(f"strategy in-process: {len(serial.table)} policies x {shooters} shooters = {n} trials in {t_serial:.1f} s "
-          f"({n / t_serial:.0f} trials/s); goal {GOAL_S:.0f} s for 10000 shooters -> scaled {t_serial * 10000 / shooters:.1f} s")
+          f"({n / t_serial:.0f} trials/s); goal {GOAL_S:.0f} s for 10000 shooters -> scaled {t_serial * 10000 / shooters:.1f} s; "
+          f"CPU {cpu:.1f} s of this process (all its threads; on idle cores the wall time is at least CPU / cores); {load()}")
 
     from bruteforce import brute_trial
 
@@ -72,7 +78,7 @@ def bench_study(shooters: int, workers: int) -> None:
         t_dist = time.perf_counter() - t0
     same = serial.table.equals(dist.table)
     print(f"strategy on a {workers}-worker LocalCluster: {t_dist:.1f} s; cluster / in-process = {t_dist / t_serial:.2f} "
-          f"(tables identical: {same})")
+          f"(tables identical: {same}); {load()}")
 
 
 def _pilot_log(folder: Path) -> Path:
@@ -104,7 +110,7 @@ def bench_replay(log: str | None) -> None:
     frames = sum(t.frames for t in res.trials)
     print(f"replay: {len(res.trials)} trials, {frames} frames, {shown:.1f} s of motion in {wall:.2f} s = "
           f"{shown / wall:.1f}x real time (all reproduce: {res.ok}, largest angle difference "
-          f"{max(t.max_angle_diff for t in res.trials):.3g} rad)")
+          f"{max(t.max_angle_diff for t in res.trials):.3g} rad); {load()}")
 
 
 def main() -> None:
@@ -115,6 +121,7 @@ def main() -> None:
     ap.add_argument("--log", help="replay this session log instead of a fresh short pilot run")
     args = ap.parse_args()
     np.seterr(all="ignore")
+    print(f"start: {load()}")
     bench_replay(args.log)
     bench_study(1000 if args.quick else args.shooters, args.workers)
 

@@ -32,6 +32,7 @@ import numpy as np
 from motorlab.errors import BadInput
 from sensors.simrig.shooter import ShooterConfig
 
+from .engagement import _fitts
 from .shots import ShotModel, TrialShots, model_shots, read_logs
 
 TIMING = ("reaction_median_s", "decision_median_s", "reaction_sigma")
@@ -68,9 +69,8 @@ class ShooterFit:
 
 
 def _move(m: ShotModel) -> np.ndarray:
-    cfg, sc = m.trial.sc.shooter, m.trial.sc
-    width = max(2.0 * sc.plate_radius_px, 1.0)
-    return cfg.fitts_a_s + cfg.fitts_b_s * np.log2(m.amp / width + 1.0) + cfg.trigger_s
+    """Decision to shot: the Fitts swing plus the trigger time."""
+    return _fitts(m.trial.sc, m.amp) + m.trial.sc.shooter.trigger_s
 
 
 def _waited(tr: TrialShots, k: int) -> bool:

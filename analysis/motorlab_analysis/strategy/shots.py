@@ -25,7 +25,7 @@ import numpy as np
 
 from motorlab.errors import BadInput
 
-from .engagement import VELOCITY_BASELINE_S, _integrate, _Samples
+from .engagement import VELOCITY_BASELINE_S, _fitts, _integrate, _Samples
 from .scenario import DEFAULT_PROJECTOR, Scenario, plate_px, scenario
 
 PLATE_IDS = tuple(f"plate{i}" for i in range(1, 6))
@@ -169,14 +169,13 @@ def _model_group(trials: list[TrialShots]) -> list[ShotModel]:
     last look at max(t_ready, t - correction_s) re-predicted it."""
     looks = _Looks(trials)
     sc, cfg = looks.sc, looks.sc.shooter
-    width = max(2.0 * sc.plate_radius_px, 1.0)
     t = np.concatenate([tr.t for tr in trials])
     xy = np.concatenate([tr.xy for tr in trials])
     aim_before = np.concatenate([np.vstack([np.asarray(sc.start_aim_px, float)[None], tr.xy[:-1] - [0.0, cfg.recoil_px]])
                                  for tr in trials])
     amp = np.hypot(*(xy - aim_before).T)
     for _ in range(4):
-        t_ready = t - (cfg.fitts_a_s + cfg.fitts_b_s * np.log2(amp / width + 1.0) + cfg.trigger_s)
+        t_ready = t - (_fitts(sc, amp) + cfg.trigger_s)
         pos, v = looks.seen(t_ready)
         amp = np.hypot(*(pos + v * (t - t_ready)[:, None] - aim_before).T)
     t_look = np.maximum(t_ready, t - cfg.correction_s)
