@@ -4,7 +4,9 @@ What is fitted, by maximum likelihood under the model's own rules
 (plugins/sensors/simrig/shooter.py; the shots reconstructed by :mod:`.shots`):
 
 * timing: the lognormal reaction time (``reaction_median_s``) from each
-  trial's first shot, ``t1 = display_lag + reaction + swing + trigger``, and
+  trial's first shot, ``t1 = display_lag + reaction + swing + trigger`` (from
+  the activator's hit instead of ``display_lag`` where the rig showed the held
+  star in the activator delay, shots in the delay included), and
   the lognormal decision time between shots (``decision_median_s``) from the
   intervals between consecutive shots, ``dt = pulse + decision + swing +
   trigger``, with their one shared spread (``reaction_sigma``). The swing
@@ -92,7 +94,8 @@ def timing_samples(models: list[ShotModel]) -> dict[str, np.ndarray | int]:
         tr, cfg = m.trial, m.trial.sc.shooter
         move = _move(m)
         if len(tr.t) and np.isfinite(move[0]):
-            reaction.append(tr.t[0] - tr.sc.display_lag_s - move[0])
+            seen_from = tr.sc.display_lag_s if tr.t_visible is None else tr.t_visible
+            reaction.append(tr.t[0] - seen_from - move[0])
         for k in range(1, len(tr.t)):
             if not np.isfinite(move[k]):
                 continue

@@ -42,6 +42,10 @@ class TrialShots:
     plate: np.ndarray  # (k,) plate index 0..4 the shot was at (struck, or nearest for a miss); -1: none
     hit: np.ndarray  # (k,) bool
     departures: np.ndarray  # (5,) departure times (inf: never left)
+    # Trial time the shooter first saw the plates when that was before motion: the activator's hit, after
+    # which the rig shows the held star (its plates can be shot in the activator delay). None: at motion
+    # start, display_lag_s late.
+    t_visible: float | None = None
 
 
 @dataclass
@@ -76,12 +80,14 @@ def read_log(path: str | Path) -> list[TrialShots]:
         s = salvage(path)
     except (OSError, ValueError) as exc:
         raise BadInput(f"{path}: not a readable session log ({exc}); give .mcap files written by `platform run`") from None
-    prepares, shots = {}, {}
+    prepares, shots, events = {}, {}, {}
     for topic, _, d in s.decoded():
         if topic == "/trial" and d.get("event") == "prepare":
             prepares[d["trial_index"]] = d
-        elif topic == "/hits" and d.get("phase") == "motion" and d.get("trial_index") in prepares:
-            shots.setdefault(d["trial_index"], []).append(d)
+        elif topic == "/trial" and d.get("event") in ("activator_hit", "motion_start"):
+            events.setdefault(d["trial_index"], {})[d["event"]] = int(d["t_ns"])
+        elif topic == "/hits" and d.get("phase") in ("delay", "motion") and d.get("trial_index") in prepares:
+            shots.setdefault(d["trial_index"], []).append(d)  # shots in the activator delay are shots too
     if not prepares:
         raise BadInput(f"{path}: no trial in it (no /trial prepare event); give session logs written by `platform run`")
     size = _projector(s.metadata_dict("session"))
@@ -91,7 +97,11 @@ def read_log(path: str | Path) -> list[TrialShots]:
         if p.get("target") != "deathstar":
             raise BadInput(f"{path}: trial {idx} ran target {p.get('target')!r}; shooter fits read deathstar sessions")
         sc = scenario(p.get("target_params") or {}, _rig_settings(p), float(p.get("timeout_s", 8.0)), size)
-        out.append(_trial(path, idx, prepares[idx].get("trial_key", ""), sc, msgs))
+        tr = _trial(path, idx, prepares[idx].get("trial_key", ""), sc, msgs)
+        ev = events.get(idx, {})
+        if {"activator_hit", "motion_start"} <= set(ev):
+            tr.t_visible = (ev["activator_hit"] - ev["motion_start"]) / 1e9
+        out.append(tr)
     return out
 
 
@@ -148,6 +158,8 @@ class _Looks:
         row = np.concatenate([np.full(len(tr.t), i) for i, tr in enumerate(trials)])
         self.samples = _Samples(np.zeros(row.size), seg.dt, seg.x[row])
         self.plate = np.concatenate([np.where(tr.plate >= 0, tr.plate, 0) for tr in trials])
+        # Where the held star was on the screen before motion, its pose at 0 is the earlier look.
+        self.held = np.concatenate([np.full(len(tr.t), tr.t_visible is not None) for tr in trials])
 
     def centre(self, t: np.ndarray) -> np.ndarray:
         x = self.samples.at(np.maximum(t, 0.0))
@@ -159,7 +171,8 @@ class _Looks:
         """Where the shooter sees the plate at t (``display_lag_s`` late) and its velocity from the look 50 ms before."""
         seen = t - self.sc.display_lag_s
         now, before = self.centre(seen), self.centre(seen - VELOCITY_BASELINE_S)
-        v = np.where((seen - VELOCITY_BASELINE_S >= 0.0)[:, None], (now - before) / VELOCITY_BASELINE_S, 0.0)
+        known = self.held | (seen - VELOCITY_BASELINE_S >= 0.0)
+        v = np.where(known[:, None], (now - before) / VELOCITY_BASELINE_S, 0.0)
         return now, v
 
 
