@@ -184,28 +184,57 @@ def _scalar(loader: ProtocolLoader, ev: Any, problems: list[YamlProblem], path: 
 
 
 def _build(loader: ProtocolLoader, problems: list[YamlProblem]) -> Node | None:
-    anchors: dict[str, Node | None] = {}  # None while the anchored node is still open
-    # Stack of open collections: (node, anchor, pending key node or None)
-    stack: list[list[Any]] = []
-    root: Node | None = None
-    documents = 0
+    return _TreeBuilder(loader, problems).run()
 
-    def where(depth: int) -> tuple[Any, ...]:
+
+class _TreeBuilder:
+    """The node tree from the parser's event stream, iteratively (no recursion on deep nesting)."""
+
+    def __init__(self, loader: ProtocolLoader, problems: list[YamlProblem]):
+        self.loader, self.problems = loader, problems
+        self.anchors: dict[str, Node | None] = {}  # None while the anchored node is still open
+        self.stack: list[list[Any]] = []  # open collections: [node, anchor, pending key node or None]
+        self.root: Node | None = None
+        self.documents = 0
+
+    def run(self) -> Node | None:
+        while True:
+            ev = self.loader.get_event()
+            if isinstance(ev, yaml.StreamEndEvent):
+                return self.root
+            if isinstance(ev, yaml.DocumentStartEvent):
+                self.document(ev)
+            elif isinstance(ev, yaml.AliasEvent):
+                self.alias(ev)
+            elif isinstance(ev, yaml.ScalarEvent):
+                node = _scalar(self.loader, ev, self.problems, self.where(len(self.stack)))
+                if ev.anchor:
+                    self.anchors[ev.anchor] = node
+                self.attach(node)
+            elif isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                self.open(ev)
+            elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                node, anchor, _ = self.stack.pop()
+                if anchor:
+                    self.anchors[anchor] = node
+                self.attach(node)
+            # StreamStart and DocumentEnd carry nothing
+
+    def where(self, depth: int) -> tuple[Any, ...]:
         """Field path of the value now being read inside the first ``depth`` open collections."""
         out: list[Any] = []
-        for node, _, pending in stack[:depth]:
+        for node, _, pending in self.stack[:depth]:
             if node.kind == "seq":
                 out.append(len(node.items))
             elif pending is not None:
                 out.append(pending.raw if pending.raw is not None else "?")
         return tuple(out)
 
-    def attach(child: Node) -> None:
-        nonlocal root
-        if not stack:
-            root = child
+    def attach(self, child: Node) -> None:
+        if not self.stack:
+            self.root = child
             return
-        frame = stack[-1]
+        frame = self.stack[-1]
         parent: Node = frame[0]
         if parent.kind == "seq":
             parent.items.append(child)
@@ -213,63 +242,41 @@ def _build(loader: ProtocolLoader, problems: list[YamlProblem]) -> Node | None:
             frame[2] = child
         else:
             key, frame[2] = frame[2], None
-            _add_entry(parent, key, child, problems, where(len(stack) - 1))
+            _add_entry(parent, key, child, self.problems, self.where(len(self.stack) - 1))
         parent.size += child.size
         if parent.size > MAX_NODES:
             raise YamlProblem(f"more than {MAX_NODES} values (after expanding aliases); "
                               "a protocol should be far smaller: is this an alias bomb?",
                               parent.line, parent.column)
 
-    while True:
-        ev = loader.get_event()
-        if isinstance(ev, yaml.StreamEndEvent):
-            break
-        if isinstance(ev, yaml.DocumentStartEvent):
-            documents += 1
-            if documents > 1:
-                line, col = _mark(ev.start_mark)
-                raise YamlProblem("more than one YAML document ('---'); a protocol is a single mapping",
-                                  line, col)
-            continue
-        if isinstance(ev, (yaml.StreamStartEvent, yaml.DocumentEndEvent)):
-            continue
-        if isinstance(ev, yaml.AliasEvent):
+    def document(self, ev: Any) -> None:
+        self.documents += 1
+        if self.documents > 1:
             line, col = _mark(ev.start_mark)
-            if ev.anchor not in anchors:
-                raise YamlProblem(f"alias *{ev.anchor} refers to no anchor &{ev.anchor} above it", line, col)
-            target = anchors[ev.anchor]
-            if target is None:
-                raise YamlProblem(f"alias *{ev.anchor} is inside its own anchor (recursive)", line, col)
-            attach(target)
-            continue
-        if isinstance(ev, yaml.ScalarEvent):
-            node = _scalar(loader, ev, problems, where(len(stack)))
-            if ev.anchor:
-                anchors[ev.anchor] = node
-            attach(node)
-            continue
-        if isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
-            line, col = _mark(ev.start_mark)
-            kind = "seq" if isinstance(ev, yaml.SequenceStartEvent) else "map"
-            if len(stack) >= MAX_DEPTH:
-                raise YamlProblem(f"nested more than {MAX_DEPTH} levels deep; a protocol needs only a few",
-                                  line, col)
-            std = SEQ if kind == "seq" else MAP
-            if ev.tag not in (None, "!", std):
-                problems.append(YamlProblem(f"YAML tag {_shown(ev.tag)!r} is not allowed; use plain lists and mappings",
-                                            line, col, where(len(stack))))
-            node = Node(kind, line, col)
-            if ev.anchor:
-                anchors[ev.anchor] = None
-            stack.append([node, ev.anchor, None])
-            continue
-        if isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
-            node, anchor, _ = stack.pop()
-            if anchor:
-                anchors[anchor] = node
-            attach(node)
-            continue
-    return root
+            raise YamlProblem("more than one YAML document ('---'); a protocol is a single mapping", line, col)
+
+    def alias(self, ev: Any) -> None:
+        line, col = _mark(ev.start_mark)
+        if ev.anchor not in self.anchors:
+            raise YamlProblem(f"alias *{ev.anchor} refers to no anchor &{ev.anchor} above it", line, col)
+        target = self.anchors[ev.anchor]
+        if target is None:
+            raise YamlProblem(f"alias *{ev.anchor} is inside its own anchor (recursive)", line, col)
+        self.attach(target)
+
+    def open(self, ev: Any) -> None:
+        line, col = _mark(ev.start_mark)
+        kind = "seq" if isinstance(ev, yaml.SequenceStartEvent) else "map"
+        if len(self.stack) >= MAX_DEPTH:
+            raise YamlProblem(f"nested more than {MAX_DEPTH} levels deep; a protocol needs only a few", line, col)
+        std = SEQ if kind == "seq" else MAP
+        if ev.tag not in (None, "!", std):
+            self.problems.append(YamlProblem(f"YAML tag {_shown(ev.tag)!r} is not allowed; use plain lists and mappings",
+                                             line, col, self.where(len(self.stack))))
+        node = Node(kind, line, col)
+        if ev.anchor:
+            self.anchors[ev.anchor] = None
+        self.stack.append([node, ev.anchor, None])
 
 
 def _add_entry(parent: Node, key: Node, value: Node, problems: list[YamlProblem], path: tuple[Any, ...]) -> None:
