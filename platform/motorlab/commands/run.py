@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -111,17 +112,139 @@ def interrupted_message(args, pid: str, path: Path) -> str:
             f"Continue this session at its first unfinished trial with:\n  {resume_command(args, pid)}")
 
 
-def run(args) -> int:
+@dataclass
+class _Start:
+    """Where a participant's session (re)starts: its plan, what is finished, which part and file."""
+
+    plan: Any
+    finished: dict[int, dict[str, Any]] = field(default_factory=dict)
+    part: int = 1
+    path: Path | None = None
+    earlier: list[str] = field(default_factory=list)
+    legacy_seeds: bool = False
+
+    @property
+    def trials(self) -> list[Any]:
+        return self.plan.trials
+
+
+def _start_point(args, protocol: Any, pid: str, base: Path, plan: Any, out: Any, err: Any) -> _Start | None:
+    """A fresh start, or with --resume the first unfinished trial (None: nothing left to run)."""
     from dataclasses import replace
 
+    from ..protocol import TrialSpec
+    from ..protocol.seeds import trial_seed
+    from ..scheduler.resume import existing_parts, prepare_resume
+
+    parts = existing_parts(base)
+    if parts and not args.resume:
+        raise BadInput(f"{parts[-1][1]}: a log for participant {pid} session {args.session} already exists; "
+                       "pass --resume to continue it, or choose another --out")
+    if not parts:
+        return _Start(plan, path=base)
+    st = prepare_resume(base, pid, plan.trials)
+    for r in st.repaired:
+        err.print(f"[yellow]repaired torn log[/] {r.output}: kept {r.messages} messages (original kept as {r.output}.torn)")
+    for w in st.warnings:
+        err.print(f"[yellow]warning:[/] {w}")
+    start = _Start(plan, st.finished, st.next_part, st.next_path, [str(p) for p in st.parts])
+    if st.legacy_seeds:  # a log from before seeds fit in 53 bits: the session keeps its own seeds
+        start.legacy_seeds = True
+        start.plan = replace(plan, items=[replace(t, seed=trial_seed(protocol.seed, pid, args.session, t.key, legacy=True))
+                                          if isinstance(t, TrialSpec) else t for t in plan.items])
+    trials, finished = start.trials, start.finished
+    if len(finished) >= len(trials):
+        out.print(f"{pid}: all {len(trials)} trials already finished in {', '.join(start.earlier)}; nothing to resume")
+        return None
+    first = min(t.index for t in trials if t.index not in finished)
+    # 1-based, as the progress lines count ("trial 3/8")
+    err.print(f"{pid}: resuming at trial {first + 1}/{len(trials)} ({len(finished)} of {len(trials)} finished) into {start.path}")
+    return start
+
+
+def _session_config(args, protocol: Any, pid: str, start: _Start, calibration: Any) -> Any:
+    from ..protocol.seeds import derive_seed
+    from ..scheduler import SessionConfig
+
+    raw_yaml = (protocol._source_text or "").encode() if getattr(protocol, "_source_text", None) is not None else Path(args.protocol).read_bytes()
+    disp = protocol.display
+    return SessionConfig(
+        study=protocol.study,
+        participant=pid,
+        items=list(start.plan.items),
+        out_path=start.path,
+        part=start.part,
+        finished=start.finished,
+        earlier_parts=start.earlier,
+        # Sensors (the synthetic shooter) draw per participant and session, so two
+        # participants never shoot identically; per-trial streams derive from this.
+        seed=derive_seed(int(protocol.seed), pid, args.session, "sensors", legacy=start.legacy_seeds),
+        protocol_json=protocol.model_dump(mode="json"),
+        protocol_yaml=raw_yaml,
+        protocol_path=str(Path(args.protocol).resolve()),
+        projector_size=tuple(disp.projector_size),
+        fullscreen=bool(disp.fullscreen),
+        frame_rate_hz=float(disp.fps),
+        calibration=calibration,
+        realtime=not args.no_realtime,
+        session=args.session,
+        scene=protocol.scene.model_dump(),
+        lsl_markers=bool(protocol.lsl.markers),
+        lsl_wait_s=float(protocol.lsl.wait_for_recorder_s),
+    )
+
+
+def _print_result(args, out: Any, pid: str, start: _Start, result: Any, fps: float) -> None:
+    from ..scheduler.hit_latency import describe as describe_latency
+    from ..scheduler.resume import read_outcomes
+    from .run_summary import summary_table
+
+    outcomes = read_outcomes([Path(p) for p in start.earlier]) if start.earlier else {}
+    out.print(summary_table(pid, start.trials, result, outcomes))
+    unstarted = sorted({r.index for r in result.trials} - {r.index for r in result.trials if r.status != "not_started"})
+    if unstarted:
+        out.print(f"{pid}: {len(unstarted)} trial(s) not started (no activator hit in time): "
+                  + ", ".join(str(i + 1) for i in unstarted) + f"; run them with:\n  {resume_command(args, pid)}", soft_wrap=True)
+    drop = f"{result.dropped} of {result.frames} frames dropped ({100 * result.dropped / max(result.frames, 1):.2f} %)"
+    for line in describe_latency(result.latency, fps):
+        out.print(f"{pid}: {line}")
+    out.print(f"{pid}: log written to {result.path} ({drop})")
+
+
+def _run_participant(args, protocol: Any, pid: str, calibration: Any, out: Any, err: Any) -> None:
+    from ..protocol import ledger_path, output_path, plan_session
+    from ..scheduler import SessionRunner
+    from .run_summary import trial_status
+
+    base_dir = Path(args.out)
+    base = output_path(protocol, pid, args.session, base_dir)
+    ledger = ledger_path(protocol, base_dir)
+    for folder in dict.fromkeys((ledger.parent, base.parent)):  # before anything is written: exit 2, not a traceback
+        output_dir(folder, "--out")
+    start = _start_point(args, protocol, pid, base, plan_session(protocol, pid, ledger, session=args.session), out, err)
+    if start is None:
+        return
+    trials = start.trials
+    bar = _ProgressBar(err, pid, len(trials), len(start.finished))
+
+    def progress(res, done, total):
+        bar.line(f"[{pid}] trial {res.index + 1}/{total} {res.key}: {trial_status(res.status, res.outcome, res.reason, markup=True)}", done)
+
+    cfg = _session_config(args, protocol, pid, start, calibration)
+    err.print(f"[bold]{pid}[/]: {len(trials) - len(start.finished)} trials, about {start.plan.estimated_duration_s():.0f} s at most, log {start.path}")
+    try:
+        with bar:
+            result = SessionRunner(cfg, on_trial=progress).run()
+    except KeyboardInterrupt:
+        print(interrupted_message(args, pid, start.path), file=sys.stderr, flush=True)  # unwrapped: to copy and paste
+        raise
+    _print_result(args, out, pid, start, result, float(protocol.display.fps))
+
+
+def run(args) -> int:
     from rich.console import Console
 
-    from ..protocol import TrialSpec, load_protocol, ledger_path, output_path, participants, plan_session
-    from ..protocol.seeds import derive_seed, trial_seed
-    from ..scheduler import SessionConfig, SessionRunner
-    from ..scheduler.hit_latency import describe as describe_latency
-    from ..scheduler.resume import existing_parts, prepare_resume, read_outcomes
-    from .run_summary import summary_table, trial_status
+    from ..protocol import load_protocol, participants
 
     out = Console() if sys.stdout.isatty() else Console(width=160)  # logs of a run keep whole trial keys
     err = Console(stderr=True)
@@ -129,89 +252,7 @@ def run(args) -> int:
         os.environ["SDL_VIDEODRIVER"] = os.environ.get("SDL_VIDEODRIVER") or "dummy"
     protocol = load_protocol(args.protocol)
     calibration = _calibration(protocol)  # before any participant's folders, ledger or log are touched
-    base_dir = Path(args.out)
-    everyone = participants(protocol)
-    pids = [args.participant] if args.participant else everyone
-    raw_yaml = (protocol._source_text or "").encode() if getattr(protocol, "_source_text", None) is not None else Path(args.protocol).read_bytes()
-    resolved = protocol.model_dump(mode="json")
-    disp = protocol.display
-    for pid in pids:
-        base = output_path(protocol, pid, args.session, base_dir)
-        ledger = ledger_path(protocol, base_dir)
-        for folder in dict.fromkeys((ledger.parent, base.parent)):  # before anything is written: exit 2, not a traceback
-            output_dir(folder, "--out")
-        plan = plan_session(protocol, pid, ledger, session=args.session)
-        trials = plan.trials
-        parts = existing_parts(base)
-        finished: dict[int, dict[str, Any]] = {}
-        part, path, earlier, legacy_seeds = 1, base, [], False
-        if parts and not args.resume:
-            raise BadInput(f"{parts[-1][1]}: a log for participant {pid} session {args.session} already exists; "
-                           "pass --resume to continue it, or choose another --out")
-        if parts:
-            st = prepare_resume(base, pid, trials)
-            for r in st.repaired:
-                err.print(f"[yellow]repaired torn log[/] {r.output}: kept {r.messages} messages (original kept as {r.output}.torn)")
-            for w in st.warnings:
-                err.print(f"[yellow]warning:[/] {w}")
-            finished, part, path, earlier = st.finished, st.next_part, st.next_path, [str(p) for p in st.parts]
-            if st.legacy_seeds:  # a log from before seeds fit in 53 bits: the session keeps its own seeds
-                legacy_seeds = True
-                plan = replace(plan, items=[replace(t, seed=trial_seed(protocol.seed, pid, args.session, t.key, legacy=True))
-                                            if isinstance(t, TrialSpec) else t for t in plan.items])
-                trials = plan.trials
-            if len(finished) >= len(trials):
-                out.print(f"{pid}: all {len(trials)} trials already finished in {', '.join(earlier)}; nothing to resume")
-                continue
-            first = min(t.index for t in trials if t.index not in finished)
-            # 1-based, as the progress lines count ("trial 3/8")
-            err.print(f"{pid}: resuming at trial {first + 1}/{len(trials)} ({len(finished)} of {len(trials)} finished) into {path}")
-
-        bar = _ProgressBar(err, pid, len(trials), len(finished))
-
-        def progress(res, done, total, pid=pid, bar=bar):
-            bar.line(f"[{pid}] trial {res.index + 1}/{total} {res.key}: {trial_status(res.status, res.outcome, res.reason, markup=True)}", done)
-
-        cfg = SessionConfig(
-            study=protocol.study,
-            participant=pid,
-            items=list(plan.items),
-            out_path=path,
-            part=part,
-            finished=finished,
-            earlier_parts=earlier,
-            # Sensors (the synthetic shooter) draw per participant and session, so two
-            # participants never shoot identically; per-trial streams derive from this.
-            seed=derive_seed(int(protocol.seed), pid, args.session, "sensors", legacy=legacy_seeds),
-            protocol_json=resolved,
-            protocol_yaml=raw_yaml,
-            protocol_path=str(Path(args.protocol).resolve()),
-            projector_size=tuple(disp.projector_size),
-            fullscreen=bool(disp.fullscreen),
-            frame_rate_hz=float(disp.fps),
-            calibration=calibration,
-            realtime=not args.no_realtime,
-            session=args.session,
-            scene=protocol.scene.model_dump(),
-            lsl_markers=bool(protocol.lsl.markers),
-            lsl_wait_s=float(protocol.lsl.wait_for_recorder_s),
-        )
-        err.print(f"[bold]{pid}[/]: {len(trials) - len(finished)} trials, about {plan.estimated_duration_s():.0f} s at most, log {path}")
-        try:
-            with bar:
-                result = SessionRunner(cfg, on_trial=progress).run()
-        except KeyboardInterrupt:
-            print(interrupted_message(args, pid, path), file=sys.stderr, flush=True)  # unwrapped: to copy and paste
-            raise
-        outcomes = read_outcomes([Path(p) for p in earlier]) if earlier else {}
-        out.print(summary_table(pid, trials, result, outcomes))
-        unstarted = sorted({r.index for r in result.trials} - {r.index for r in result.trials if r.status != "not_started"})
-        if unstarted:
-            out.print(f"{pid}: {len(unstarted)} trial(s) not started (no activator hit in time): "
-                      + ", ".join(str(i + 1) for i in unstarted) + f"; run them with:\n  {resume_command(args, pid)}", soft_wrap=True)
-        drop = f"{result.dropped} of {result.frames} frames dropped ({100 * result.dropped / max(result.frames, 1):.2f} %)"
-        for line in describe_latency(result.latency, float(disp.fps)):
-            out.print(f"{pid}: {line}")
-        out.print(f"{pid}: log written to {result.path} ({drop})")
+    for pid in [args.participant] if args.participant else participants(protocol):
+        _run_participant(args, protocol, pid, calibration, out, err)
     sys.stdout.flush()
     return 0
