@@ -143,21 +143,7 @@ class SessionRunner:
             clock=clock, projector_size=cfg.projector_size, seed=cfg.seed, target_view=view, trial_time_s=view.trial_time_s, calibration=cfg.calibration
         )
         hub = SensorHub(None, stall_s=cfg.stall_s, clock=clock)  # type: ignore[arg-type]  # log attached below
-        display = None
-        # Plugins and the window first: if one fails (unknown plugin, no camera), no empty log is left
-        # behind to block the next `platform run`.
-        try:
-            for name in sorted({str(t.target) for t in trials}):
-                self._target(name)
-            for name, settings in sensors:
-                hub.add(name, registry.load("sensor", name), settings, context_for(ctx, name, cfg.calibration))
-            display = Display(cfg.projector_size, cfg.fullscreen, title=f"{cfg.study} - {cfg.participant}", headless=cfg.headless)
-        except BaseException:
-            if display is not None:
-                display.close()
-            if cfg.realtime:
-                drop_realtime_priority()
-            raise
+        display = self._open_plugins(trials, sensors, hub, ctx)
         self.headless = os.environ.get("SDL_VIDEODRIVER") == "dummy"
         log = SessionLog(cfg.out_path, threaded=cfg.threaded_log)
         hub.log = log
@@ -166,62 +152,9 @@ class SessionRunner:
         rig = None
         scene = markers = None
         try:
-            if cfg.lsl_markers:
-                from ..lsl.markers import MarkerOutlet
-
-                markers = MarkerOutlet(cfg.study, clock, log)  # taps the log: it publishes what is logged from here on
-                if cfg.lsl_wait_s > 0 and not markers.wait_for_recorder(cfg.lsl_wait_s):
-                    log.log_line("warning", f"no LSL recorder connected to the marker stream within {cfg.lsl_wait_s:g} s; "
-                                 "publishing anyway", clock.now_ns(), clock.wall_time_of_zero_ns + clock.now_ns(), name="motorlab.lsl")
-            log.metadata(
-                schemas.METADATA_SESSION,
-                {
-                    "study": cfg.study,
-                    "participant": cfg.participant,
-                    "session": str(cfg.session),
-                    "part": str(cfg.part),
-                    "earlier_parts": cfg.earlier_parts,
-                    "seeds": {"session": cfg.seed},
-                    "trial_seeds": [[int(t.index), str(t.key), int(t.seed)] for t in trials],
-                    "wall_time_of_zero_ns": str(clock.wall_time_of_zero_ns),
-                    "software_version": __version__,
-                    "python": sys.version.split()[0],
-                    "host": _stdlib_platform.node(),
-                    "plugin_versions": self._plugin_versions(trials, sensors),
-                    "git_revision": git_revision(),
-                    "calibration": cfg.calibration,
-                    "frame_rate_hz": cfg.frame_rate_hz,
-                    "projector_size": list(cfg.projector_size),
-                },
-            )
-            if cfg.protocol_json is not None:
-                import hashlib
-
-                log.metadata(
-                    schemas.METADATA_PROTOCOL,
-                    {
-                        "resolved": json.dumps(cfg.protocol_json, default=str),
-                        "path": cfg.protocol_path,
-                        "sha256": hashlib.sha256(cfg.protocol_yaml or b"").hexdigest(),
-                    },
-                )
-            if cfg.protocol_yaml is not None:
-                log.attach(schemas.ATTACHMENT_PROTOCOL_YAML, "application/yaml", cfg.protocol_yaml, clock.now_ns())
-            log.write(
-                "/session",
-                {
-                    "event": "start" if cfg.part == 1 else "resume",
-                    "study": cfg.study,
-                    "participant": cfg.participant,
-                    "part": cfg.part,
-                    "planned_trials": len(trials),
-                    "finished_trials": sorted(int(i) for i in cfg.finished),
-                },
-                clock.now_ns(),
-            )
-            log.checkpoint()
-            pacer = FramePacer(clock, cfg.frame_rate_hz)
-            rig = Rig(clock, display, pacer, log, hub, view)
+            markers = self._marker_outlet(clock, log)
+            self._log_session_start(log, clock, trials, sensors)
+            rig = Rig(clock, display, FramePacer(clock, cfg.frame_rate_hz), log, hub, view)
             if cfg.scene is not None:
                 from .scene import SceneRecorder
 
@@ -229,22 +162,7 @@ class SessionRunner:
             self._warm_up(rig, trials)
             hub.start()
             rig.log_line("info", "frame loop priority: " + prio)
-            done = len(cfg.finished)
-            for item in todo:
-                if is_trial(item):
-                    # A trial that was not started (no activator hit in time) is tried again,
-                    # at most activator_repeats more times, then the session goes on without it.
-                    for attempt in range(int(getattr(item, "activator_repeats", 0)) + 1):
-                        res = self._trial(rig, item)
-                        results.append(res)
-                        if self.on_trial:
-                            self.on_trial(res, done + 1, len(trials))
-                        self._blank(rig, float(item.iti_s), int(item.index))
-                        if res.status != "not_started":
-                            break
-                    done += 1
-                else:
-                    self._screen(rig, item)
+            self._run_items(rig, todo, len(trials), results)
             status = "completed"
         except KeyboardInterrupt:
             status = "interrupted"
@@ -268,6 +186,107 @@ class SessionRunner:
                     display.close()
         return SessionResult(cfg.out_path, cfg.part, results, rig.frames if rig else 0, rig.dropped if rig else 0, status,
                              latency=hub.latency.summary())
+
+    def _open_plugins(self, trials: list[Any], sensors: list[tuple[str, dict]], hub: SensorHub, ctx: SensorContext) -> Display:
+        """Targets, sensors, then the window. If one fails (unknown plugin, no camera), no empty log is
+        left behind to block the next `platform run`."""
+        cfg = self.cfg
+        display = None
+        try:
+            for name in sorted({str(t.target) for t in trials}):
+                self._target(name)
+            for name, settings in sensors:
+                hub.add(name, registry.load("sensor", name), settings, context_for(ctx, name, cfg.calibration))
+            display = Display(cfg.projector_size, cfg.fullscreen, title=f"{cfg.study} - {cfg.participant}", headless=cfg.headless)
+        except BaseException:
+            if display is not None:
+                display.close()
+            if cfg.realtime:
+                drop_realtime_priority()
+            raise
+        return display
+
+    def _marker_outlet(self, clock: Any, log: SessionLog) -> Any:
+        """The LSL marker stream (protocol ``lsl: {markers: true}``), or None."""
+        cfg = self.cfg
+        if not cfg.lsl_markers:
+            return None
+        from ..lsl.markers import MarkerOutlet
+
+        markers = MarkerOutlet(cfg.study, clock, log)  # taps the log: it publishes what is logged from here on
+        if cfg.lsl_wait_s > 0 and not markers.wait_for_recorder(cfg.lsl_wait_s):
+            log.log_line("warning", f"no LSL recorder connected to the marker stream within {cfg.lsl_wait_s:g} s; "
+                         "publishing anyway", clock.now_ns(), clock.wall_time_of_zero_ns + clock.now_ns(), name="motorlab.lsl")
+        return markers
+
+    def _log_session_start(self, log: SessionLog, clock: Any, trials: list[Any], sensors: list[tuple[str, dict]]) -> None:
+        """Session and protocol metadata, the protocol file, the /session start (or resume) message."""
+        cfg = self.cfg
+        log.metadata(
+            schemas.METADATA_SESSION,
+            {
+                "study": cfg.study,
+                "participant": cfg.participant,
+                "session": str(cfg.session),
+                "part": str(cfg.part),
+                "earlier_parts": cfg.earlier_parts,
+                "seeds": {"session": cfg.seed},
+                "trial_seeds": [[int(t.index), str(t.key), int(t.seed)] for t in trials],
+                "wall_time_of_zero_ns": str(clock.wall_time_of_zero_ns),
+                "software_version": __version__,
+                "python": sys.version.split()[0],
+                "host": _stdlib_platform.node(),
+                "plugin_versions": self._plugin_versions(trials, sensors),
+                "git_revision": git_revision(),
+                "calibration": cfg.calibration,
+                "frame_rate_hz": cfg.frame_rate_hz,
+                "projector_size": list(cfg.projector_size),
+            },
+        )
+        if cfg.protocol_json is not None:
+            import hashlib
+
+            log.metadata(
+                schemas.METADATA_PROTOCOL,
+                {
+                    "resolved": json.dumps(cfg.protocol_json, default=str),
+                    "path": cfg.protocol_path,
+                    "sha256": hashlib.sha256(cfg.protocol_yaml or b"").hexdigest(),
+                },
+            )
+        if cfg.protocol_yaml is not None:
+            log.attach(schemas.ATTACHMENT_PROTOCOL_YAML, "application/yaml", cfg.protocol_yaml, clock.now_ns())
+        log.write(
+            "/session",
+            {
+                "event": "start" if cfg.part == 1 else "resume",
+                "study": cfg.study,
+                "participant": cfg.participant,
+                "part": cfg.part,
+                "planned_trials": len(trials),
+                "finished_trials": sorted(int(i) for i in cfg.finished),
+            },
+            clock.now_ns(),
+        )
+        log.checkpoint()
+
+    def _run_items(self, rig: Rig, todo: list[Any], planned: int, results: list[TrialResult]) -> None:
+        done = len(self.cfg.finished)
+        for item in todo:
+            if not is_trial(item):
+                self._screen(rig, item)
+                continue
+            # A trial that was not started (no activator hit in time) is tried again,
+            # at most activator_repeats more times, then the session goes on without it.
+            for attempt in range(int(getattr(item, "activator_repeats", 0)) + 1):
+                res = self._trial(rig, item)
+                results.append(res)
+                if self.on_trial:
+                    self.on_trial(res, done + 1, planned)
+                self._blank(rig, float(item.iti_s), int(item.index))
+                if res.status != "not_started":
+                    break
+            done += 1
 
     def _warm_up(self, rig: Rig, trials: list[Any]) -> None:
         """Exercise each target once before the clock matters: first calls may compile (numba) or load assets.
