@@ -51,26 +51,18 @@ def validate_order(order: Sequence[int], n_shots: int, shot_times: Sequence[floa
     return order
 
 
-def track_trial(
-    video: Path,
-    out_csv: Path,
-    order: Sequence[int] | None = None,
-    start_dataset: bool = False,
-    settings: TrackSettings = TrackSettings(),
-    shot_settings: ShotSettings = ShotSettings(),
-    shot_to_departure_s: float | None = None,
-    parameters: dict | None = None,
-    shots_video_s: Sequence[float] | None = None,
-) -> TrialOutput:
+def _trial_csv(out_csv: Path) -> Path:
     out_csv = Path(out_csv)
     if out_csv.suffix != ".csv" or out_csv.name.endswith(".events.csv"):
         raise BadInput(f"-o {out_csv}: must name the trial's angle file, e.g. DIR/trial01.csv")
-    folder = out_csv.parent
-    if not folder.is_dir():
-        raise BadInput(f"-o {out_csv}: folder {folder} does not exist")
-    trial = out_csv.stem
+    if not out_csv.parent.is_dir():
+        raise BadInput(f"-o {out_csv}: folder {out_csv.parent} does not exist")
+    return out_csv
 
-    # The dataset fixes the delay and nominal parameters when we append to it.
+
+def _dataset_terms(folder: Path, start_dataset: bool, shot_to_departure_s: float | None,
+                   parameters: dict | None) -> tuple[dict, float]:
+    """(nominal parameters, shot-to-departure delay): the dataset fixes both when we append to it."""
     params = dict(parameters or {k: v for k, v in TABLE1.items() if k != "shot_to_departure_s"})
     if not start_dataset:
         if not (folder / "dataset.yaml").is_file():
@@ -84,7 +76,11 @@ def track_trial(
     delay = float(TABLE1["shot_to_departure_s"] if shot_to_departure_s is None else shot_to_departure_s)
     if not delay >= 0:
         raise BadInput(f"--shot-to-departure must be >= 0 seconds, got {delay}")
+    return params, delay
 
+
+def _shots(video: Path, shots_video_s: Sequence[float] | None, shot_settings: ShotSettings) -> ShotReport:
+    """The shots given (video seconds), or those heard in the audio track."""
     if shots_video_s is not None:
         report = ShotReport([Shot(float(t), float("nan")) for t in sorted(shots_video_s)], [], float("nan"), float("nan"))
     else:
@@ -92,6 +88,50 @@ def track_trial(
         report = detect_shots(samples, rate, offset, shot_settings)
     if not report.shots:
         raise BadInput(f"{video}: no shot found in the audio track (threshold {report.threshold:.3g} full scale); lower --shot-threshold, or give the shot times with --shots")
+    return report
+
+
+def _sidecar(video: Path, result: TrackResult, report: ShotReport, t0: float, delay: float, order: list[int] | None,
+             complete: bool, params: dict, rows_written: int, settings: TrackSettings) -> dict:
+    """What the tracking did, beside the trial's files (``<trial>.tracking.json``)."""
+    shot_v = [s.t for s in report.shots]
+    kept = result.frames.t >= -1e-9
+    rejected_written = {k: int(((result.frames.rejected == k) & kept).sum()) for k in result.rejected if k not in ("total", "frames")}
+    g = result.geometry
+    return {
+        "video": str(video),
+        "fps": result.fps,
+        "time_zero": f"t = 0 is the first shot heard ({shot_v[0]:.4f} s into the video) + shot_to_departure_s ({delay} s)",
+        "t0_video_s": t0,
+        "shots_video_s": shot_v,
+        "echoes_rejected_video_s": [e.t for e in report.echoes_rejected],
+        "plates": list(order) if order else None,
+        "plates_complete": complete,
+        "geometry_px": g.as_dict(),
+        "anchors_px": [r.as_dict() for r in result.anchors],
+        "scale_px_per_m": g.L2_px / float(params.get("L2", TABLE1["L2"])),
+        "rows_written": rows_written,
+        "rejected_in_written_rows": {**rejected_written, "total": int(sum(rejected_written.values()))},
+        "rejected_whole_video": result.rejected,
+        "settings": {k: (v.as_text() if hasattr(v, "as_text") else v) for k, v in vars(settings).items()},
+    }
+
+
+def track_trial(
+    video: Path,
+    out_csv: Path,
+    order: Sequence[int] | None = None,
+    start_dataset: bool = False,
+    settings: TrackSettings = TrackSettings(),
+    shot_settings: ShotSettings = ShotSettings(),
+    shot_to_departure_s: float | None = None,
+    parameters: dict | None = None,
+    shots_video_s: Sequence[float] | None = None,
+) -> TrialOutput:
+    out_csv = _trial_csv(out_csv)
+    folder, trial = out_csv.parent, out_csv.stem
+    params, delay = _dataset_terms(folder, start_dataset, shot_to_departure_s, parameters)
+    report = _shots(video, shots_video_s, shot_settings)
     shot_v = [s.t for s in report.shots]
     if order is not None:
         order = validate_order(order, len(shot_v), shot_v)
@@ -111,25 +151,6 @@ def track_trial(
         ypath = dw.start_dataset(folder, result.fps, delay, params, trial)
     else:
         ypath = dw.append_trial(folder, result.fps, trial)
-    kept = result.frames.t >= -1e-9
-    rejected_written = {k: int(((result.frames.rejected == k) & kept).sum()) for k in result.rejected if k not in ("total", "frames")}
     sidecar = folder / f"{trial}.tracking.json"
-    g = result.geometry
-    dw.write_sidecar(sidecar, {
-        "video": str(video),
-        "fps": result.fps,
-        "time_zero": f"t = 0 is the first shot heard ({shot_v[0]:.4f} s into the video) + shot_to_departure_s ({delay} s)",
-        "t0_video_s": t0,
-        "shots_video_s": shot_v,
-        "echoes_rejected_video_s": [e.t for e in report.echoes_rejected],
-        "plates": list(order) if order else None,
-        "plates_complete": complete,
-        "geometry_px": g.as_dict(),
-        "anchors_px": [r.as_dict() for r in result.anchors],
-        "scale_px_per_m": g.L2_px / float(params.get("L2", TABLE1["L2"])),
-        "rows_written": int(len(rows)),
-        "rejected_in_written_rows": {**rejected_written, "total": int(sum(rejected_written.values()))},
-        "rejected_whole_video": result.rejected,
-        "settings": {k: (v.as_text() if hasattr(v, "as_text") else v) for k, v in vars(settings).items()},
-    })
+    dw.write_sidecar(sidecar, _sidecar(video, result, report, t0, delay, order, complete, params, int(len(rows)), settings))
     return TrialOutput(out_csv, events_csv, sidecar, ypath, result, report, complete)

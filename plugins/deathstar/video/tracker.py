@@ -214,6 +214,24 @@ def measure_video(path: Path, s: TrackSettings, plate_every: int = 10, plates_un
     return df, anchors, info["fps"]
 
 
+def _geometry(df: pd.DataFrame, M, su: np.ndarray, sv: np.ndarray, rest: np.ndarray, good: np.ndarray,
+              nominal_L2_over_L1: float) -> geo.Geometry:
+    """Pivot, arm lengths and camera roll from the frames that passed the gates (``rest``: those at rest)."""
+    ring = geo.plate_ring(df.plate_dist.to_numpy(), df.ring_r.to_numpy(), rest)
+    ru, rv = anchor_match.apply(M, df.ring_u.to_numpy(), df.ring_v.to_numpy())
+    on_ring = rest & np.isfinite(ru)
+    if on_ring.sum() >= geo.MIN_REST_FRAMES:
+        rest_pose = geo.RestPose(ru[on_ring], rv[on_ring], "plate ring centre at rest", geo.RING_BIAS_PX)
+    else:
+        rest_pose = geo.RestPose(su[rest], sv[rest], "hub at rest", geo.HUB_BIAS_PX)
+    circle, method = geo.find_pivot(su[good], sv[good], rest_pose, ring, nominal_L2_over_L1)
+    roll = geo.camera_roll(circle.cx, circle.cy, rest_pose.u, rest_pose.v) if method == "circle fit" else 0.0
+    hub_r = df.hub_radius.to_numpy()[rest]
+    return geo.Geometry(circle.cx, circle.cy, circle.r, ring.L1_px if ring else None, roll, circle.rms_px, circle.arc_rad, method,
+                        circle.sigma_u, circle.sigma_v, ring.sigma_px if ring else None, ring.source if ring else None,
+                        float(np.median(hub_r)) if hub_r.size else None)
+
+
 def track(
     path: Path,
     t0_video_s: float,
@@ -252,20 +270,7 @@ def track(
     # Geometry from the frames that passed so far.
     tau = df.tau.to_numpy()
     good = reason == ""
-    rest = good & (tau < rest_until)
-    ring = geo.plate_ring(df.plate_dist.to_numpy(), df.ring_r.to_numpy(), rest)
-    ru, rv = anchor_match.apply(M, df.ring_u.to_numpy(), df.ring_v.to_numpy())
-    on_ring = rest & np.isfinite(ru)
-    if on_ring.sum() >= geo.MIN_REST_FRAMES:
-        rest_pose = geo.RestPose(ru[on_ring], rv[on_ring], "plate ring centre at rest", geo.RING_BIAS_PX)
-    else:
-        rest_pose = geo.RestPose(su[rest], sv[rest], "hub at rest", geo.HUB_BIAS_PX)
-    circle, method = geo.find_pivot(su[good], sv[good], rest_pose, ring, nominal_L2_over_L1)
-    roll = geo.camera_roll(circle.cx, circle.cy, rest_pose.u, rest_pose.v) if method == "circle fit" else 0.0
-    hub_r = df.hub_radius.to_numpy()[rest]
-    g = geo.Geometry(circle.cx, circle.cy, circle.r, ring.L1_px if ring else None, roll, circle.rms_px, circle.arc_rad, method,
-                     circle.sigma_u, circle.sigma_v, ring.sigma_px if ring else None, ring.source if ring else None,
-                     float(np.median(hub_r)) if hub_r.size else None)
+    g = _geometry(df, M, su, sv, good & (tau < rest_until), good, nominal_L2_over_L1)
 
     th2_w = geo.theta2_from_star(g, su, sv)
     th1_w = geo.theta1_from_arm(g, su, sv, au, av_)
