@@ -146,7 +146,15 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
               "activator_delay_s": trial.activator_delay_s, "timeout_s": 10.0}
     put("/trial", {**base, "event": "prepare", "t_ns": int(round(trial.t_prepare_s * NS)), "params": params},
         trial.t_prepare_s)
-    # Activator phase: misses at the activator first, then its hit.
+    _write_activator_phase(put, base, trial)
+    hits = [(s.t_trial, s.plate) for s in trial.shots if s.plate is not None]
+    _write_motion(put, trial, hits)
+    if not trial.incomplete:
+        _write_end(put, base, trial, hits)
+
+
+def _write_activator_phase(put, base: dict, trial: ScriptedTrial) -> None:
+    """Misses at the activator first, then its hit, then the start of motion."""
     act_x, act_y = 400.0, 900.0
     for k in range(trial.pre_activator_misses):
         t = trial.t_prepare_s + 0.3 + 0.1 * k
@@ -162,8 +170,9 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
     put("/trial", {**base, "event": "activator_hit", "t_ns": int(round(t_act * NS))}, t_act + 0.01)
     put("/trial", {**base, "event": "motion_start", "t_ns": int(round(trial.t_motion_s * NS))}, trial.t_motion_s)
 
-    # Motion: the one EOM, plates leave after their hits.
-    hits = [(s.t_trial, s.plate) for s in trial.shots if s.plate is not None]
+
+def _write_motion(put, trial: ScriptedTrial, hits: list[tuple[float, int]]) -> None:
+    """Motion from the one EOM (plates leave after their hits): states, frames and shots in time order."""
     params_ = dynamics.StarParams(b1=trial.b1)
     t_state = np.arange(0.0, trial.duration_s, 1.0 / STATE_HZ)
     t_frames = np.arange(0.0, trial.duration_s, 1.0 / FRAME_HZ)
@@ -176,9 +185,6 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
     def masses(t: float) -> list[float]:
         return [0.0 if (i in departure and t >= departure[i]) else float(params_.m_plate) for i in range(1, 6)]
 
-    def down(t: float) -> set[int]:
-        return {p for tp, p in hits if tp <= t}
-
     events = [("state", float(t)) for t in t_state] + [("frame", float(t)) for t in t_frames]
     events += [("shot", k) for k in range(len(trial.shots))]
     events.sort(key=lambda e: e[1] if e[0] != "shot" else trial.shots[e[1]].t_trial)
@@ -190,37 +196,43 @@ def _write_trial(put, participant: str, trial: ScriptedTrial) -> None:
                                             "omega2": float(s[3]), "masses": masses(v)}},
                 trial.t_motion_s + v)
         elif kind == "frame":
-            s = at[v]
-            px, py = plate_pixels(np.array([s[0]]), np.array([s[2]]))
-            gone = down(v)
-            shapes = [{"id": f"plate{i}", "x": float(px[0, i - 1]), "y": float(py[0, i - 1]),
-                       "radius": PLATE_RADIUS_PX, "active": i not in gone} for i in range(1, 6)]
-            put("/target/shapes", {"trial_index": trial.index, "t": v, "shapes": shapes}, trial.t_motion_s + v)
-            frame = int(round((trial.t_motion_s + v) * FRAME_HZ))
-            late = frame % 45 == 44  # a scripted dropped frame now and then: two periods long
-            flip_ns = int(round((trial.t_motion_s + v) * NS))
-            put("/render/frames", {"frame": frame, "t_flip_ns": flip_ns, "t_deadline_ns": flip_ns - 100_000,
-                                   "interval_ns": int(NS / FRAME_HZ) * (2 if late else 1), "dropped": late,
-                                   "trial_index": trial.index}, trial.t_motion_s + v)
+            _write_frame(put, trial, v, at[v], {p for tp, p in hits if tp <= v})
         else:
             shot = trial.shots[v]
-            s = at[max(shot.t_trial, 0.0)]
-            px, py = plate_pixels(np.array([s[0]]), np.array([s[2]]))
-            target = 4 if shot.plate is None else shot.plate
-            cx, cy = float(px[0, target - 1]), float(py[0, target - 1])
-            if shot.plate is None:  # a clear miss: well outside the nearest plate
-                hx, hy, tid, dist = cx + 2.5 * PLATE_RADIUS_PX, cy, None, 1.5 * PLATE_RADIUS_PX
-            else:
-                hx, hy, tid = cx + shot.dx, cy + shot.dy, f"plate{shot.plate}"
-                dist = float(np.hypot(shot.dx, shot.dy)) - PLATE_RADIUS_PX
-            t_ns = int(round((trial.t_motion_s + shot.t_trial) * NS))
-            applied = {"departure_s": departure[shot.plate], "late_by_s": 0.0} if shot.plate is not None else {}
-            put("/hits", {"trial_index": trial.index, "phase": "delay" if shot.t_trial < 0 else "motion", "t_ns": t_ns,
-                          "t_trial": shot.t_trial, "x": hx, "y": hy, "target_id": tid, "miss_distance_px": dist,
-                          "nearest_id": f"plate{target}", "sensor": "simulated_rig", "latency_s": 0.012, **applied},
-                t_ns / NS + 0.012)
-    if trial.incomplete:
-        return
+            _write_shot(put, trial, shot, at[max(shot.t_trial, 0.0)], departure)
+
+
+def _write_frame(put, trial: ScriptedTrial, v: float, s, gone: set[int]) -> None:
+    px, py = plate_pixels(np.array([s[0]]), np.array([s[2]]))
+    shapes = [{"id": f"plate{i}", "x": float(px[0, i - 1]), "y": float(py[0, i - 1]),
+               "radius": PLATE_RADIUS_PX, "active": i not in gone} for i in range(1, 6)]
+    put("/target/shapes", {"trial_index": trial.index, "t": v, "shapes": shapes}, trial.t_motion_s + v)
+    frame = int(round((trial.t_motion_s + v) * FRAME_HZ))
+    late = frame % 45 == 44  # a scripted dropped frame now and then: two periods long
+    flip_ns = int(round((trial.t_motion_s + v) * NS))
+    put("/render/frames", {"frame": frame, "t_flip_ns": flip_ns, "t_deadline_ns": flip_ns - 100_000,
+                           "interval_ns": int(NS / FRAME_HZ) * (2 if late else 1), "dropped": late,
+                           "trial_index": trial.index}, trial.t_motion_s + v)
+
+
+def _write_shot(put, trial: ScriptedTrial, shot, s, departure: dict[int, float]) -> None:
+    px, py = plate_pixels(np.array([s[0]]), np.array([s[2]]))
+    target = 4 if shot.plate is None else shot.plate
+    cx, cy = float(px[0, target - 1]), float(py[0, target - 1])
+    if shot.plate is None:  # a clear miss: well outside the nearest plate
+        hx, hy, tid, dist = cx + 2.5 * PLATE_RADIUS_PX, cy, None, 1.5 * PLATE_RADIUS_PX
+    else:
+        hx, hy, tid = cx + shot.dx, cy + shot.dy, f"plate{shot.plate}"
+        dist = float(np.hypot(shot.dx, shot.dy)) - PLATE_RADIUS_PX
+    t_ns = int(round((trial.t_motion_s + shot.t_trial) * NS))
+    applied = {"departure_s": departure[shot.plate], "late_by_s": 0.0} if shot.plate is not None else {}
+    put("/hits", {"trial_index": trial.index, "phase": "delay" if shot.t_trial < 0 else "motion", "t_ns": t_ns,
+                  "t_trial": shot.t_trial, "x": hx, "y": hy, "target_id": tid, "miss_distance_px": dist,
+                  "nearest_id": f"plate{target}", "sensor": "simulated_rig", "latency_s": 0.012, **applied},
+        t_ns / NS + 0.012)
+
+
+def _write_end(put, base: dict, trial: ScriptedTrial, hits: list[tuple[float, int]]) -> None:
     t_end = trial.t_motion_s + (trial.shots[-1].t_trial + 0.1 if trial.aborted_reason else trial.duration_s)
     n_hits = len(hits)
     if trial.aborted_reason:

@@ -70,6 +70,64 @@ def _protocol(folder: Path, study: str, emg: str) -> Path:
     return path
 
 
+class _LslPeers:
+    """The other side of the session's LSL: an EMG amplifier (numeric samples with a string
+    marker now and then) that goes silent 0.5 s into motion, and a recorder of the session's markers."""
+
+    def __init__(self, study: str, emg: str):
+        self.study = study
+        self.emg_outlet = pylsl.StreamOutlet(pylsl.StreamInfo(emg, "EMG", 2, EMG_HZ, pylsl.cf_float32, "emg-A"))
+        self.strings = pylsl.StreamOutlet(pylsl.StreamInfo(emg, "Markers", 1, pylsl.IRREGULAR_RATE, pylsl.cf_string, "emg-B"))
+        self.sent: list = []
+        self.strings_sent: list[str] = []
+        self.markers: list = []
+        self.motion_seen = threading.Event()
+        self.done = threading.Event()
+        self.stopped_perf_ns = 0
+
+    def send_emg(self) -> None:
+        k = 0
+        next_t = time.perf_counter()
+        stop_at = None
+        while not self.done.is_set():
+            if self.motion_seen.is_set() and stop_at is None:
+                stop_at = time.perf_counter() + 0.5
+            if stop_at is not None and time.perf_counter() >= stop_at:
+                self.stopped_perf_ns = time.perf_counter_ns()
+                return  # the stream goes silent mid-trial
+            values = [float(k), float(-k) / 2]
+            before = time.perf_counter_ns()  # the stamp's instant lies between these two (this thread may lose the GIL)
+            stamp = pylsl.local_clock()
+            after = time.perf_counter_ns()
+            self.emg_outlet.push_sample(values, stamp)
+            self.sent.append((stamp, before, after, values))
+            if k % 20 == 0:
+                self.strings.push_sample([f"tick {k}"])
+                self.strings_sent.append(f"tick {k}")
+            k += 1
+            next_t += 1 / EMG_HZ
+            time.sleep(max(0.0, next_t - time.perf_counter()))
+
+    def record_markers(self) -> None:
+        found = pylsl.resolve_byprop("name", f"motorlab-{self.study}", 1, 60.0)
+        if not found:
+            return
+        inlet = pylsl.StreamInlet(found[0])
+        inlet.open_stream(timeout=10.0)
+        while True:
+            sample, stamp = inlet.pull_sample(timeout=0.2)
+            if sample is None:
+                if self.done.is_set():
+                    return
+                continue
+            msg = json.loads(sample[0])
+            self.markers.append((stamp, msg))
+            if msg["event"] == "motion_start":
+                self.motion_seen.set()
+            if msg["event"] == "session_end":
+                return
+
+
 @pytest.fixture(scope="session")
 def interop_run(tmp_path_factory) -> InteropRun:
     from motorlab.cli import main
@@ -79,58 +137,7 @@ def interop_run(tmp_path_factory) -> InteropRun:
     uid = uuid.uuid4().hex[:8]  # LSL is network-wide: other test runs on this machine must not be matched
     study, emg = f"interop{uid}", f"EMG-{uid}"
     protocol = _protocol(folder, study, emg)
-
-    emg_outlet = pylsl.StreamOutlet(pylsl.StreamInfo(emg, "EMG", 2, EMG_HZ, pylsl.cf_float32, "emg-A"))
-    strings = pylsl.StreamOutlet(pylsl.StreamInfo(emg, "Markers", 1, pylsl.IRREGULAR_RATE, pylsl.cf_string, "emg-B"))
-    sent: list = []
-    strings_sent: list[str] = []
-    markers: list = []
-    motion_seen = threading.Event()
-    done = threading.Event()
-    stopped = {"perf_ns": 0}
-
-    def send_emg() -> None:
-        k = 0
-        next_t = time.perf_counter()
-        stop_at = None
-        while not done.is_set():
-            if motion_seen.is_set() and stop_at is None:
-                stop_at = time.perf_counter() + 0.5
-            if stop_at is not None and time.perf_counter() >= stop_at:
-                stopped["perf_ns"] = time.perf_counter_ns()
-                return  # the stream goes silent mid-trial
-            values = [float(k), float(-k) / 2]
-            before = time.perf_counter_ns()  # the stamp's instant lies between these two (this thread may lose the GIL)
-            stamp = pylsl.local_clock()
-            after = time.perf_counter_ns()
-            emg_outlet.push_sample(values, stamp)
-            sent.append((stamp, before, after, values))
-            if k % 20 == 0:
-                strings.push_sample([f"tick {k}"])
-                strings_sent.append(f"tick {k}")
-            k += 1
-            next_t += 1 / EMG_HZ
-            time.sleep(max(0.0, next_t - time.perf_counter()))
-
-    def record_markers() -> None:
-        found = pylsl.resolve_byprop("name", f"motorlab-{study}", 1, 60.0)
-        if not found:
-            return
-        inlet = pylsl.StreamInlet(found[0])
-        inlet.open_stream(timeout=10.0)
-        while True:
-            sample, stamp = inlet.pull_sample(timeout=0.2)
-            if sample is None:
-                if done.is_set():
-                    return
-                continue
-            msg = json.loads(sample[0])
-            markers.append((stamp, msg))
-            if msg["event"] == "motion_start":
-                motion_seen.set()
-            if msg["event"] == "session_end":
-                return
-
+    peers = _LslPeers(study, emg)
     clocks = []
 
     class RecordedClock(session_module.SessionClock):
@@ -138,19 +145,19 @@ def interop_run(tmp_path_factory) -> InteropRun:
             super().__init__(*a, **k)
             clocks.append(self)
 
-    threads = [threading.Thread(target=send_emg, daemon=True), threading.Thread(target=record_markers, daemon=True)]
+    threads = [threading.Thread(target=peers.send_emg, daemon=True), threading.Thread(target=peers.record_markers, daemon=True)]
     for t in threads:
         t.start()
     try:
         with mock.patch.object(session_module, "SessionClock", RecordedClock), mock.patch("os.fsync"):
             code = main(["run", str(protocol), "--out", str(folder), "--headless", "--no-realtime"])
     finally:
-        done.set()
+        peers.done.set()
         for t in threads:
             t.join(timeout=5)
     assert code == 0
     (log,) = sorted(folder.rglob("*.mcap"))
-    return InteropRun(log, study, emg, clocks[0], sent, stopped["perf_ns"], strings_sent, markers)
+    return InteropRun(log, study, emg, clocks[0], peers.sent, peers.stopped_perf_ns, peers.strings_sent, peers.markers)
 
 
 @pytest.fixture(scope="session")
