@@ -55,6 +55,7 @@ BLOCK = 64  # trials advanced in lockstep by one thread
 _kernel = _njit(eom.accel_kernel)
 _viscous = _njit(eom.viscous_torques)
 _extra = _njit(eom.extra_torques)
+_M_PLATE = ROW.m_plate  # the parameter matrix's row of the plate mass
 _EXTRA_ROWS = np.array([getattr(ROW, f) for f in EXTRA_TORQUE_FIELDS], dtype=np.int64)
 sincos_c = _njit(sincos.sincos_poly)
 _mass_fraction = _njit(schedule.mass_fraction)
@@ -304,10 +305,22 @@ def _use_poly(poly_trig, Y, alive):
 
 
 @_njit
+def _block_sums(S, t, h, deps, ramps, P, ramped):
+    """Plate sums of every trial's sub-step (t, t + h): at its start, middle and end in rows 0-8
+    of S with ramps, else rows 0-2 (the same at every stage). One call per sub-step for the block."""
+    for i in range(t.size):
+        if ramped:
+            (S[0, i], S[1, i], S[2, i]), (S[3, i], S[4, i], S[5, i]), (S[6, i], S[7, i], S[8, i]) = _stage_sums(
+                t[i], h[i], deps, i, ramps[i], P[_M_PLATE, i])
+        else:
+            S[0, i], S[1, i], S[2, i] = _plate_sums(t[i], t[i] + 0.5 * h[i], deps, i, 0.0, P[_M_PLATE, i])
+
+
+@_njit
 def _block_c(t_out, bps, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
     """Integrate the trials of one block in lockstep on the grid k*dt, each splitting its
     steps at its own breakpoints bps (n, 10); fills out (n, M, 4) and ok (n,)."""
-    # The sub-step and sample loops are written out here, not in helpers: a helper taking
+    # The per-trial sub-step and sample loops are written out here, not in helpers: a helper taking
     # the block's arrays pays their reference counts per trial and sub-step (measured:
     # 17-25 % less batch throughput, single-thread A/B against the inline loop).
     W = deps.shape[0]
@@ -344,12 +357,7 @@ def _block_c(t_out, bps, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
                         active = True
             if not active:
                 break
-            for i in range(W):
-                if ramped:
-                    (S[0, i], S[1, i], S[2, i]), (S[3, i], S[4, i], S[5, i]), (S[6, i], S[7, i], S[8, i]) = _stage_sums(
-                        t[i], h[i], deps, i, ramps[i], P[10, i])
-                else:
-                    S[0, i], S[1, i], S[2, i] = _plate_sums(t[i], t[i] + 0.5 * h[i], deps, i, 0.0, P[10, i])
+            _block_sums(S, t, h, deps, ramps, P, ramped)
             _steps_block(Y, S, P, work, method, poly, extra, ramped)
             for i in range(W):
                 if not h[i] > 0.0:
@@ -366,7 +374,7 @@ def _block_c(t_out, bps, deps, ramps, x0, prms, method, dt, out, ok, poly_trig):
                     else:
                         if not have_f1:
                             kk = _consts(P, i)
-                            sums = _plate_sums(stop, t[i] + 0.5 * hi, deps, i, ramps[i], P[10, i])
+                            sums = _plate_sums(stop, t[i] + 0.5 * hi, deps, i, ramps[i], P[_M_PLATE, i])
                             f10, f11, f12, f13 = _deriv((Yn[0, i], Yn[1, i], Yn[2, i], Yn[3, i]), sums, kk, poly, extra)
                             have_f1 = True
                         s = min(max((t_out[j] - t[i]) / hi, 0.0), 1.0)
