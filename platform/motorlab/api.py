@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import collections
 import math
+import re
 import threading
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -31,8 +32,8 @@ class Param:
     """One declared parameter of a plugin: the host validates protocols against it.
 
     ``kind`` is one of "float", "int", "bool", "str", "choice", "path",
-    "floats" (a list of numbers). ``low``/``high`` are inclusive bounds for
-    numbers; ``choices`` the valid values for "choice".
+    "floats" (a list of numbers), "color" (a "#rrggbb" string). ``low``/``high``
+    are inclusive bounds for numbers; ``choices`` the valid values for "choice".
     """
 
     name: str
@@ -50,6 +51,8 @@ class Param:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind == "bool":
             return "true or false"
+        if self.kind == "color":
+            return "a #rrggbb colour"
         if self.kind in ("str", "path"):
             return "a string" + (" naming an existing file" if self.kind == "path" else "")
         rng = []
@@ -70,6 +73,8 @@ class Param:
             return None if isinstance(value, bool) else "not a boolean"
         if k in ("str", "path"):
             return None if isinstance(value, str) else "not a string"
+        if k == "color":
+            return None if isinstance(value, str) and _COLOR_RE.match(value) else "not a #rrggbb colour"
         if k == "choice":
             return None if value in self.choices else "not a valid choice"
         if k == "floats":
@@ -81,6 +86,20 @@ class Param:
                     return r
             return None
         return _check_number(value, self.low, self.high, integer=(k == "int"))
+
+    def coerce(self, value: Any) -> Any:
+        """A valid value as its declared kind: 1 for a float is 1.0, 2.0 for an int is 2, a tuple of floats a list."""
+        k = self.kind
+        if k == "float" and isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+        if k == "int" and isinstance(value, float) and math.isfinite(value):
+            return int(value)
+        if k == "floats" and isinstance(value, (list, tuple)):
+            return [float(x) for x in value]
+        return value
+
+
+_COLOR_RE = re.compile(r"^#[0-9a-fA-F]{6}$")
 
 
 def _check_number(value: Any, low: float | None, high: float | None, integer: bool) -> str | None:
@@ -101,24 +120,36 @@ def defaults(params: Sequence[Param]) -> dict[str, Any]:
     return {p.name: p.default for p in params}
 
 
-def resolve(params: Sequence[Param], given: Mapping[str, Any], owner: str, what: str = "setting") -> dict[str, Any]:
-    """The declared defaults overridden by ``given``, every value checked.
+def resolve(params: Sequence[Param], given: Mapping[str, Any], owner: str, what: str = "setting",
+            check: bool = True) -> dict[str, Any]:
+    """The declared defaults overridden by ``given``, each value coerced to its declared kind.
 
-    For a plugin's ``configure``/``reset``: an unknown name or an invalid
-    value raises BadInput naming ``owner`` (e.g. "sensor simulated_rig"),
-    the field and what would be valid.
+    The one resolution path: a plugin's ``configure``/``reset``, the protocol's
+    planner (``motorlab.protocol.plugins.resolve_values``, which has reported every
+    problem with its file:line already and passes ``check=False``) and the tools
+    that rebuild a target's parameters. Every unknown name and invalid value is
+    reported together in one BadInput naming ``owner`` (e.g. "sensor
+    simulated_rig"), the field and what would be valid.
     """
     from .errors import BadInput
+    from .registry import did_you_mean
 
     declared = {p.name: p for p in params}
+    problems = []
     unknown = sorted(set(given) - set(declared))
     if unknown:
-        raise BadInput(f"{owner}: unknown {what}(s) {', '.join(unknown)}; valid: {', '.join(declared)}")
-    merged = {**defaults(params), **given}
+        hints = [f"{n}{did_you_mean(n, list(declared))}" for n in unknown if did_you_mean(n, list(declared))]
+        problems.append(f"unknown {what}(s) {', '.join(unknown)}; valid: {', '.join(declared)}"
+                        + (f"; {', '.join(hints)}" if hints else ""))
+    merged = {**defaults(params), **{k: v for k, v in given.items() if k in declared}}
     for name, value in merged.items():
-        why = declared[name].check(value)
+        why = declared[name].check(value) if check else None
         if why:
-            raise BadInput(f"{owner}: {what} {name}={value!r} is {why}; valid: {declared[name].describe_valid()}")
+            problems.append(f"{what} {name}={value!r} is {why}; valid: {declared[name].describe_valid()}")
+        else:
+            merged[name] = declared[name].coerce(value)
+    if problems:
+        raise BadInput(f"{owner}: " + "; ".join(problems))
     return merged
 
 
@@ -168,7 +199,23 @@ class Target(ABC):
 
     @abstractmethod
     def reset(self, params: dict[str, Any], seed: int) -> None:
-        """Start a new trial at rest with the given (validated) parameters."""
+        """Start a new trial at rest with the given (validated) parameters.
+
+        Implementations call ``super().reset(params, seed)`` first, as in Gymnasium:
+        it seeds ``np_random`` with the trial's seed.
+        """
+        import numpy as np  # here, not at the top: the CLI imports this module at start-up
+
+        self._np_random = np.random.default_rng(int(seed))
+
+    @property
+    def np_random(self) -> Any:
+        """The target's own generator (numpy.random.Generator), seeded by ``reset`` (Gymnasium's
+        ``np_random``): a target draws all its randomness here, so the seed alone fixes a trial."""
+        rng = getattr(self, "_np_random", None)
+        if rng is None:
+            raise RuntimeError(f"{type(self).__name__}.np_random used before reset(params, seed) seeded it")
+        return rng
 
     @abstractmethod
     def step(self, t: float) -> None:
@@ -182,9 +229,19 @@ class Target(ABC):
     def shapes(self, t: float | None = None) -> list[Shape]:
         """Hittable elements in projector pixels, now or at a past trial time."""
 
-    @abstractmethod
     def hit_test(self, x: float, y: float, t: float) -> HitResult:
-        """Test a point (projector px) against the target as it was at time ``t``."""
+        """Test a point (projector px) against the target as it was at time ``t``.
+
+        By default: the nearest active circle of ``shapes(t)``, hit when the point
+        lies inside it; override for elements that are not circles.
+        """
+        best_id, best_d = None, math.inf
+        for s in self.shapes(t):
+            if s.active:
+                d = math.hypot(x - s.x, y - s.y) - s.radius
+                if d < best_d:
+                    best_id, best_d = s.id, d
+        return HitResult(best_id if best_d <= 0.0 else None, best_d, best_id, t)
 
     @abstractmethod
     def apply_hit(self, target_id: str, t: float) -> Mapping[str, Any] | None:
@@ -322,6 +379,66 @@ class Sensor(ABC):
 
     def end_trial(self) -> None:  # optional hook
         """Called when a trial ends."""
+
+
+class ThreadedSensor(Sensor):
+    """A sensor whose events come from a thread of its own (a camera, a network inlet, a script).
+
+    ``start`` calls ``prepare`` (open the device; raise if not configured), then runs
+    ``run_thread`` in a daemon thread; the thread hands events over with ``emit`` and
+    returns when ``stopping`` (``wait(s)`` sleeps but wakes at ``stop``); ``poll``
+    drains what was emitted, oldest first; ``stop`` waits ``join_timeout_s`` for the
+    thread. Subclasses call ``super().__init__()`` and implement ``configure``,
+    ``health`` and ``run_thread``.
+    """
+
+    join_timeout_s: ClassVar[float] = 2.0
+
+    def __init__(self) -> None:
+        self._events = EventBuffer()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def prepare(self) -> None:
+        """Called by ``start`` before the thread starts."""
+
+    def thread_name(self) -> str:
+        return self.name
+
+    @abstractmethod
+    def run_thread(self) -> None:
+        """The thread's work: emit events until ``stopping``."""
+
+    def start(self) -> None:
+        self.prepare()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self.run_thread, name=self.thread_name(), daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=self.join_timeout_s)
+            self._thread = None
+
+    def poll(self) -> list[SensorEvent]:
+        return self._events.drain()
+
+    def emit(self, *events: SensorEvent) -> None:
+        self._events.push(*events)
+
+    @property
+    def running(self) -> bool:
+        """The thread was started and has not ended."""
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
+    def wait(self, seconds: float) -> bool:
+        """Sleep up to ``seconds``; True (at once) when ``stop`` was called."""
+        return self._stop.wait(seconds)
 
 
 # ---------------------------------------------------------------------------

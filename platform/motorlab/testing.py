@@ -14,10 +14,10 @@ import threading
 import time
 from typing import Any
 
-from .api import EventBuffer, Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
+from .api import Param, SensorContext, SensorEvent, SensorHealth, ThreadedSensor, resolve
 
 
-class ScriptedHitSensor(Sensor):
+class ScriptedHitSensor(ThreadedSensor):
     name = "scripted_hits"
     version = "0.1.0"
     settings = (
@@ -32,12 +32,10 @@ class ScriptedHitSensor(Sensor):
     )
 
     def __init__(self) -> None:
+        super().__init__()
         self._s: dict[str, Any] = {}
         self._ctx: SensorContext | None = None
-        self._events = EventBuffer()
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._last_frame_ns: int | None = None
         self._frames = 0
         self._trial: int | None = None
@@ -52,28 +50,19 @@ class ScriptedHitSensor(Sensor):
         self._s = resolve(self.settings, settings, "sensor scripted_hits")
         self._ctx = context
 
-    def start(self) -> None:
+    def prepare(self) -> None:
         if self._ctx is None:
             raise RuntimeError("scripted_hits: start() before configure()")
-        self._stop.clear()
         self._stalled = False
-        self._thread = threading.Thread(target=self._run, name="scripted_hits", daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
 
     def poll(self) -> list[SensorEvent]:
         if self._fail_pending:
             self._fail_pending = False
             raise RuntimeError("scripted driver error")
-        return self._events.drain()
+        return super().poll()
 
     def health(self) -> SensorHealth:
-        ok = self._thread is not None and self._thread.is_alive()
+        ok = self.running
         return SensorHealth(ok=ok, reason="" if ok else "not running", last_frame_ns=self._last_frame_ns, stats={"frames": self._frames})
 
     def begin_trial(self, trial_index: int, t0_ns: int) -> None:
@@ -94,17 +83,14 @@ class ScriptedHitSensor(Sensor):
             self._stalled = False
 
     # -- the sensor thread ---------------------------------------------------
-    def _emit(self, ev: SensorEvent) -> None:
-        self._events.push(ev)
-
-    def _run(self) -> None:
+    def run_thread(self) -> None:
         ctx = self._ctx
         assert ctx is not None
         clock = ctx.clock
         frame_ns = int(1e9 / self._s["frame_rate_hz"])
         latency_ns = int(self._s["latency_s"] * 1e9)
         next_frame = clock.now_ns()
-        while not self._stop.is_set():
+        while not self.stopping:
             now = clock.now_ns()
             if now >= next_frame:
                 next_frame += frame_ns
@@ -112,7 +98,7 @@ class ScriptedHitSensor(Sensor):
                     self._last_frame_ns = now
                     self._frames += 1
                     if self._s["emit_frames"]:
-                        self._emit(SensorEvent("frame", now, {"frame": self._frames}, t_device_ns=now, t_arrival_ns=now))
+                        self.emit(SensorEvent("frame", now, {"frame": self._frames}, t_device_ns=now, t_arrival_ns=now))
             if not self._stalled:
                 self._shoot(now, latency_ns)
             time.sleep(0.001)
@@ -137,7 +123,7 @@ class ScriptedHitSensor(Sensor):
             if now >= shot_ns + latency_ns:
                 self._activator_done = True
                 a = act[0]
-                self._emit(SensorEvent("hit", shot_ns, {"x": a.x, "y": a.y, "aimed_at": "activator"}, t_arrival_ns=now))
+                self.emit(SensorEvent("hit", shot_ns, {"x": a.x, "y": a.y, "aimed_at": "activator"}, t_arrival_ns=now))
             return
         while pending and now >= t0 + int(pending[0] * 1e9) + latency_ns:
             t_shot = pending.pop(0)
@@ -146,7 +132,7 @@ class ScriptedHitSensor(Sensor):
             if not live:
                 continue
             s = live[0]
-            self._emit(SensorEvent("hit", t0 + int(t_shot * 1e9), {"x": s.x, "y": s.y, "aimed_at": s.id}, t_arrival_ns=now))
+            self.emit(SensorEvent("hit", t0 + int(t_shot * 1e9), {"x": s.x, "y": s.y, "aimed_at": s.id}, t_arrival_ns=now))
 
 
 def relabel_log(src: str, dst: str, participant: str, part: int | None = None) -> None:

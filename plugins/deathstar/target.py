@@ -30,13 +30,11 @@ from __future__ import annotations
 
 import logging
 import math
-import re
 from typing import Any
 
 import numpy as np
 
-from motorlab.api import HitResult, Param, Shape, Target
-from motorlab.errors import BadInput
+from motorlab.api import HitResult, Param, Shape, Target, resolve
 
 from . import dynamics
 from .live import LiveStar
@@ -46,7 +44,6 @@ log = logging.getLogger(__name__)
 PLATE_IDS = tuple(f"plate{i}" for i in range(1, dynamics.N_PLATES + 1))
 ACTIVATOR_ID = "activator"
 COLORED_PLATE = 4  # bottom right at rest; the 3-Gun rule engages it first
-_COLOR_RE = re.compile(r"^#[0-9a-fA-F]{6}$")
 
 _T1 = dynamics.TABLE1
 PARAMETERS: tuple[Param, ...] = (
@@ -90,12 +87,12 @@ PARAMETERS: tuple[Param, ...] = (
     Param("require_plate4_first", False, kind="bool", doc="3-Gun rule: the other plates can be hit only after the colored plate 4"),
     # Display.
     Param("show_reset_target", True, kind="bool", doc="draw the reset target beside the elapsed time (drawn only, never hit-tested)"),
-    Param("color_background", "#000000", kind="str", doc="#rrggbb"),
-    Param("color_star", "#b4b4b4", kind="str", doc="#rrggbb, star arms, hub and hinge arm"),
-    Param("color_plate", "#ffffff", kind="str", doc="#rrggbb"),
-    Param("color_plate4", "#ff7a00", kind="str", doc="#rrggbb, the colored plate 4"),
-    Param("color_activator", "#ffd400", kind="str", doc="#rrggbb"),
-    Param("color_text", "#ffffff", kind="str", doc="#rrggbb, elapsed time and reset target"),
+    Param("color_background", "#000000", kind="color", doc="#rrggbb"),
+    Param("color_star", "#b4b4b4", kind="color", doc="#rrggbb, star arms, hub and hinge arm"),
+    Param("color_plate", "#ffffff", kind="color", doc="#rrggbb"),
+    Param("color_plate4", "#ff7a00", kind="color", doc="#rrggbb, the colored plate 4"),
+    Param("color_activator", "#ffd400", kind="color", doc="#rrggbb"),
+    Param("color_text", "#ffffff", kind="color", doc="#rrggbb, elapsed time and reset target"),
 )
 _BY_NAME = {p.name: p for p in PARAMETERS}
 _PHYSICS = tuple(n for n in dynamics.StarParams.names())
@@ -106,28 +103,8 @@ def _hex_to_rgb(value: str) -> tuple[int, int, int]:
 
 
 def resolve_params(params: dict[str, Any] | None) -> dict[str, Any]:
-    """Defaults overridden by ``params``; every error names the field and what is valid."""
-    from motorlab.registry import did_you_mean
-
-    merged = {p.name: p.default for p in PARAMETERS}
-    problems = []
-    for name, value in (params or {}).items():
-        spec = _BY_NAME.get(name)
-        if spec is None:
-            problems.append(f"unknown parameter {name!r}{did_you_mean(name, list(_BY_NAME))}")
-            continue
-        if spec.kind == "float" and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        why = spec.check(value)
-        if why is None and name.startswith("color_") and not _COLOR_RE.match(value):
-            why = "not a #rrggbb colour"
-        if why is not None:
-            problems.append(f"{name} = {value!r}: {why}; valid: {spec.describe_valid() if not name.startswith('color_') else 'a #rrggbb colour'}")
-            continue
-        merged[name] = value
-    if problems:
-        raise BadInput("deathstar target parameters: " + "; ".join(problems))
-    return merged
+    """Defaults overridden by ``params`` (``motorlab.api.resolve``); every error names the field and what is valid."""
+    return resolve(PARAMETERS, params or {}, "target deathstar", "parameter")
 
 
 class DeathStarTarget(Target):
@@ -156,7 +133,9 @@ class DeathStarTarget(Target):
 
     # -- life cycle ------------------------------------------------------------
     def reset(self, params: dict[str, Any], seed: int) -> None:
-        # The dynamics are deterministic; the seed is accepted for the API and logged by the host.
+        # np_random is seeded but nothing draws from it: the Death Star's model is deterministic (the
+        # paper's EOM); a session's randomness is the shooter's and the camera's, in the sensors.
+        super().reset(params, seed)
         self.p = resolve_params(params)
         self.seed = int(seed)
         self.star_params = dynamics.StarParams(**{k: float(self.p[k]) for k in _PHYSICS})
@@ -287,14 +266,7 @@ class DeathStarTarget(Target):
         t = float(t)
         if t < self.live.oldest_t - 1e-9:
             log.warning("deathstar: hit test at t=%.4f s is older than the kept history (from %.4f s)", t, self.live.oldest_t)
-        best_id, best_d = None, math.inf
-        for s in self.shapes(t):
-            if not s.active:
-                continue
-            d = math.hypot(x - s.x, y - s.y) - s.radius
-            if d < best_d:
-                best_id, best_d = s.id, d
-        return HitResult(best_id if best_d <= 0.0 else None, best_d, best_id, t)
+        return super().hit_test(x, y, t)  # the nearest active plate (or activator) circle
 
     def render(self, surface: Any, t: float) -> None:
         from .render import draw_target

@@ -25,12 +25,11 @@ trial for this sensor.
 from __future__ import annotations
 
 import socket
-import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from motorlab.api import EventBuffer, Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
+from motorlab.api import Param, SensorContext, SensorEvent, SensorHealth, ThreadedSensor, resolve
 from motorlab.errors import BadInput
 from motorlab.logging.schemas import lsl_topic
 from motorlab.lsl.clock import LslClockMap, import_pylsl
@@ -70,7 +69,7 @@ def predicate(name: str, type_: str = "", source_id: str = "") -> str:
     return " and ".join(parts)
 
 
-class LslInletSensor(Sensor):
+class LslInletSensor(ThreadedSensor):
     name = NAME
     version = "0.1.0"
     settings = (
@@ -82,14 +81,12 @@ class LslInletSensor(Sensor):
     )
 
     def __init__(self) -> None:
+        super().__init__()
         self._s: dict[str, Any] = {}
         self._ctx: SensorContext | None = None
         self._pylsl: Any = None
         self._map: LslClockMap | None = None
         self._streams: list[_Stream] = []
-        self._events = EventBuffer()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._reported_missing = False
 
     # -- Sensor API ------------------------------------------------------------
@@ -102,19 +99,8 @@ class LslInletSensor(Sensor):
         self._map = LslClockMap(context.clock, self._pylsl)
         self._open(float(self._s["resolve_timeout_s"]))  # at session start: the recording begins with the session
 
-    def start(self) -> None:
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"{NAME}:{self._s['name']}", daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
-
-    def poll(self) -> list[SensorEvent]:
-        return self._events.drain()
+    def thread_name(self) -> str:
+        return f"{NAME}:{self._s['name']}"
 
     def health(self) -> SensorHealth:
         lost = [s.name for s in self._streams if s.lost]
@@ -130,7 +116,7 @@ class LslInletSensor(Sensor):
         return self._ctx.clock.now_ns()
 
     def _health(self, status: str, message: str, **data: Any) -> None:
-        self._events.push(SensorEvent("health", self._now_ns(), {"status": status, "message": message, **data}))
+        self.emit(SensorEvent("health", self._now_ns(), {"status": status, "message": message, **data}))
 
     def _open(self, timeout_s: float) -> None:
         pylsl = self._pylsl
@@ -175,7 +161,7 @@ class LslInletSensor(Sensor):
             st.first_correction_s = st.correction_s
         self._map.offset_s = self._map.measure()
         drift = st.correction_s - st.first_correction_s
-        self._events.push(SensorEvent("clock", self._now_ns(), {"stream": st.name, "source_id": st.source_id,
+        self.emit(SensorEvent("clock", self._now_ns(), {"stream": st.name, "source_id": st.source_id,
                                                                   "time_correction_s": st.correction_s, "measured_correction_s": measured,
                                                                   "same_host": st.same_host, "drift_s": drift,
                                                                   "lsl_minus_session_s": self._map.offset_s}))
@@ -205,16 +191,16 @@ class LslInletSensor(Sensor):
             data = {"lsl_timestamp": float(stamp), "values": list(values), "time_correction_s": st.correction_s}
             events.append(SensorEvent("sample", t_ns, data, t_arrival_ns=arrival, topic=st.topic))
         st.samples += len(events)
-        self._events.push(*events)
+        self.emit(*events)
 
-    def _run(self) -> None:
+    def run_thread(self) -> None:
         next_look = time.perf_counter() + float(self._s["resolve_timeout_s"])
-        while not self._stop.is_set():
+        while not self.stopping:
             if not self._streams:
                 if time.perf_counter() >= next_look:
                     self._open(0.5)
                     next_look = time.perf_counter() + max(1.0, float(self._s["resolve_timeout_s"]))
-                self._stop.wait(0.05)
+                self.wait(0.05)
                 continue
             for st in self._streams:
                 self._pull(st)

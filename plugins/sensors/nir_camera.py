@@ -20,18 +20,17 @@ abort a trial when frames stop coming.
 from __future__ import annotations
 
 import collections
-import threading
 import time
 from pathlib import Path
 from typing import Any
 
-from motorlab.api import EventBuffer, Param, Sensor, SensorContext, SensorEvent, SensorHealth, resolve
+from motorlab.api import Param, SensorContext, SensorEvent, SensorHealth, ThreadedSensor, resolve
 from motorlab.errors import BadInput
 
 from . import __version__
 
 
-class NIRCameraSensor(Sensor):
+class NIRCameraSensor(ThreadedSensor):
     name = "nir_camera"
     version = __version__
     settings = (
@@ -50,12 +49,12 @@ class NIRCameraSensor(Sensor):
         Param("audit", True, kind="bool", doc="log camera crops, spot overlays and candidates around every hit (sensors.audit)"),
     )
 
+    join_timeout_s = 3.0
+
     def __init__(self) -> None:
+        super().__init__()
         self._s: dict[str, Any] = {}
         self._ctx: SensorContext | None = None
-        self._events = EventBuffer()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._last_frame_ns: int | None = None
         self._frames = 0
         self._hits = 0
@@ -89,7 +88,7 @@ class NIRCameraSensor(Sensor):
 
     # -- life cycle ---------------------------------------------------------------
 
-    def start(self) -> None:
+    def prepare(self) -> None:
         if self._ctx is None:
             raise RuntimeError("nir_camera: start() before configure()")
         from .camera import CameraSource
@@ -104,22 +103,10 @@ class NIRCameraSensor(Sensor):
             clock=self._ctx.clock,
             realtime=bool(s["realtime"]),
         )
-        self._stop.clear()
         self._ended = ""
-        self._thread = threading.Thread(target=self._run, name="nir_camera", daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=3.0)
-            self._thread = None
-
-    def poll(self) -> list[SensorEvent]:
-        return self._events.drain()
 
     def health(self) -> SensorHealth:
-        running = self._thread is not None and self._thread.is_alive()
+        running = self.running
         reason = self._error or self._ended or ("" if running else "not running")
         stats = {"frames": self._frames, "hits": self._hits, "latency_s": self._latency_s}
         src = getattr(self, "_source", None)
@@ -135,12 +122,9 @@ class NIRCameraSensor(Sensor):
 
     # -- the capture thread ---------------------------------------------------------
 
-    def _emit(self, ev: SensorEvent) -> None:
-        self._events.push(ev)
-
     def _status(self, text: str, **data) -> None:
         now = self._ctx.clock.now_ns()
-        self._emit(SensorEvent("status", now, {"message": text, **data}, t_arrival_ns=now))
+        self.emit(SensorEvent("status", now, {"message": text, **data}, t_arrival_ns=now))
 
     def _hit_event(self, h, known_ns: int) -> SensorEvent:
         """``t_arrival_ns`` is when the hit became known (the frame that completed
@@ -159,7 +143,7 @@ class NIRCameraSensor(Sensor):
             t_arrival_ns=max(int(known_ns), int(h.t_arrival_ns)),
         )
 
-    def _run(self) -> None:
+    def run_thread(self) -> None:
         from .frames import exposure_midpoint_ns
         from .audit import AuditTrail
         from .pipeline import LaserPipeline
@@ -174,12 +158,12 @@ class NIRCameraSensor(Sensor):
                 {"detector": {"k_sigma": s["k_sigma"], "k_peak": s["k_peak"], "floor_dn": s["floor_dn"]}},
                 homography=self._mapping, latency_s=self._latency_s,
             )
-            audit = AuditTrail(self._emit) if s["audit"] else None  # in this thread: never delays a display frame
+            audit = AuditTrail(self.emit) if s["audit"] else None  # in this thread: never delays a display frame
             status = "warming_up"
             self._status("capture started", source=str(s["source"]), latency_s=self._latency_s,
                          exposure_set=src.stats.exposure_set, gain_set=src.stats.gain_set, notes=src.stats.notes)
             proc_ns: collections.deque[int] = collections.deque(maxlen=240)
-            while not self._stop.is_set():
+            while not self.stopping:
                 frame = src.read()
                 if frame is None:
                     break
@@ -196,18 +180,18 @@ class NIRCameraSensor(Sensor):
                 if s["emit_spots"]:
                     t_mid = exposure_midpoint_ns(frame)
                     for sp in d:
-                        self._emit(SensorEvent("spot", t_mid, {"x": sp.x, "y": sp.y, "peak": sp.peak, "area": sp.area,
+                        self.emit(SensorEvent("spot", t_mid, {"x": sp.x, "y": sp.y, "peak": sp.peak, "area": sp.area,
                                                                "sigma_score": sp.sigma_score, "streak": sp.is_streak,
                                                                "frame": frame.index},
                                                t_device_ns=frame.t_device_ns, t_arrival_ns=frame.t_arrival_ns))
                 for h in hits:
                     self._hits += 1
-                    self._emit(self._hit_event(h, frame.t_arrival_ns))
+                    self.emit(self._hit_event(h, frame.t_arrival_ns))
                 if audit is not None:
                     audit.observe(frame, d, hits, in_trial=self._trial is not None)
                 if self._frames % int(s["frame_stats_every"]) == 0:
                     p = sorted(proc_ns)
-                    self._emit(SensorEvent("frame", frame.t_arrival_ns, {
+                    self.emit(SensorEvent("frame", frame.t_arrival_ns, {
                         "frame": frame.index, "frames": self._frames, "dropped": src.stats.dropped,
                         "duplicates": src.stats.duplicates, "suppressed": pipe.detector.frames_suppressed,
                         "proc_ms_median": p[len(p) // 2] * 1e-6, "proc_ms_max": p[-1] * 1e-6, "status": d.status,
@@ -215,11 +199,11 @@ class NIRCameraSensor(Sensor):
             last = pipe.flush()
             for h in last:
                 self._hits += 1
-                self._emit(self._hit_event(h, self._ctx.clock.now_ns()))
+                self.emit(self._hit_event(h, self._ctx.clock.now_ns()))
             if audit is not None:
                 audit.add_hits(last)
                 audit.flush()
-            if not self._stop.is_set():
+            if not self.stopping:
                 self._ended = "source ended (end of video file or camera stopped)"
                 self._status(self._ended)
         except Exception as exc:  # the thread must report, not die silently

@@ -19,26 +19,32 @@ DATA = Path(__file__).resolve().parent / "data"
 EXAMPLE = REPO / "examples" / "swinging_plate"
 
 
-def _example_installed_from_here() -> bool:
+TEST_DOUBLES = REPO / "examples" / "test_doubles"  # registers scripted_hits, kept out of the product's entry points
+EXAMPLES = {"motorlab-swinging-plate": EXAMPLE, "motorlab-test-doubles": TEST_DOUBLES}
+
+
+def _installed_from_here(dist_name: str, folder: Path) -> bool:
     try:
-        dist = distribution("motorlab-swinging-plate")
+        dist = distribution(dist_name)
     except PackageNotFoundError:
         return False
     text = dist.read_text("direct_url.json") or ""
-    return EXAMPLE.as_uri() in text
+    return folder.as_uri() in text
 
 
 @pytest.fixture(scope="session")
 def example_plugin():
-    """examples/swinging_plate installed the way a third party would (pip install -e).
+    """examples/swinging_plate and examples/test_doubles (the scripted hit source the example's
+    protocols shoot with) installed the way a third party would (pip install -e).
 
-    If the user installed it already (the README's `pip install -e examples/swinging_plate`),
-    that install is used and kept. Otherwise it is installed for this test session and
-    uninstalled at its end: the tests leave the user's environment as they found it.
+    What the user installed already (the README's `pip install -e examples/swinging_plate`) is
+    used and kept. The rest is installed for this test session and uninstalled at its end: the
+    tests leave the user's environment as they found it.
     """
-    installed_here = not _example_installed_from_here()
-    if installed_here:
-        r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "-e", str(EXAMPLE)],
+    missing = {name: folder for name, folder in EXAMPLES.items() if not _installed_from_here(name, folder)}
+    if missing:
+        args = [a for folder in missing.values() for a in ("-e", str(folder))]
+        r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", *args],
                            capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         import importlib
@@ -52,8 +58,8 @@ def example_plugin():
     import swinging_plate  # noqa: F401  (fails loudly here, not in every test)
 
     yield "swinging_plate"
-    if installed_here:
-        subprocess.run([sys.executable, "-m", "pip", "uninstall", "-q", "-y", "motorlab-swinging-plate"],
+    if missing:
+        subprocess.run([sys.executable, "-m", "pip", "uninstall", "-q", "-y", *missing],
                        capture_output=True, text=True)
 
 

@@ -31,12 +31,16 @@ def test_passes_core_check_target():
 
 
 def test_parameters_validated_with_named_errors():
-    with pytest.raises(BadInput, match=r"unknown parameter 'plate_radius'.*did you mean 'plate_radius_m'"):
+    # one message (motorlab.api.resolve, the one resolution path) in the sensors' form: owner, field, valid values
+    with pytest.raises(BadInput, match=r"target deathstar: unknown parameter\(s\) plate_radius;.*did you mean 'plate_radius_m'"):
         _target(plate_radius=0.1)
-    with pytest.raises(BadInput, match=r"L1 = -1.0: below the minimum"):
+    with pytest.raises(BadInput, match=r"parameter L1=-1.0 is below the minimum"):
         _target(L1=-1.0)
-    with pytest.raises(BadInput, match=r"color_plate4 = 'red'.*#rrggbb"):
+    with pytest.raises(BadInput, match=r"parameter color_plate4='red' is not a #rrggbb colour"):
         _target(color_plate4="red")
+    with pytest.raises(BadInput) as exc:  # every problem at once
+        _target(L1=-1.0, color_plate4="red", plate_radius=0.1)
+    assert all(w in str(exc.value) for w in ("L1=-1.0", "color_plate4='red'", "plate_radius"))
 
 
 def test_shapes_follow_world_to_projector_mapping():

@@ -6,18 +6,17 @@ the plate down ends the trial. Before motion an "activator" disk is shown
 beside the pivot; hitting it starts the trial (the host does that).
 
 Everything a target needs is here: declared parameters, reset/step/state,
-shapes and hit tests at past times (from a stored history), apply_hit,
-finished and render.
+shapes at past times (from a stored history; the Target base class hit-tests
+them), apply_hit, finished and render.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
-import random
 from typing import Any
 
-from motorlab.api import HitResult, Param, Shape, Target, resolve
+from motorlab.api import Param, Shape, Target, resolve
 
 _MAX_SUBSTEP_S = 1.0 / 480.0
 
@@ -52,8 +51,9 @@ class SwingingPlate(Target):
 
     # -- life cycle ----------------------------------------------------------
     def reset(self, params: dict[str, Any], seed: int) -> None:
+        super().reset(params, seed)  # seeds self.np_random
         p = self._p = resolve(self.parameters, params, "target swinging_plate", "parameter")
-        sign = 1.0 if random.Random(seed).random() < 0.5 else -1.0
+        sign = 1.0 if self.np_random.random() < 0.5 else -1.0
         self._theta = sign * math.radians(p["amplitude_deg"])
         self._omega = 0.0
         self._t = 0.0
@@ -110,18 +110,6 @@ class SwingingPlate(Target):
             Shape("plate", x, y, p["plate_radius_px"], active=not down),
             Shape("activator", p["pivot_x_px"] + 3 * p["plate_radius_px"], p["pivot_y_px"], p["plate_radius_px"] * 0.75, active=activator_on),
         ]
-
-    def hit_test(self, x: float, y: float, t: float) -> HitResult:
-        best: tuple[float, str] | None = None
-        for s in self.shapes(t):
-            if not s.active:
-                continue
-            d = math.hypot(x - s.x, y - s.y) - s.radius
-            if best is None or d < best[0]:
-                best = (d, s.id)
-        if best is None:
-            return HitResult(None, math.inf, None, t)
-        return HitResult(best[1] if best[0] <= 0 else None, best[0], best[1], t)
 
     def apply_hit(self, target_id: str, t: float) -> None:
         if target_id == "plate" and self._down_at is None:

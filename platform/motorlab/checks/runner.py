@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterator
 from ..api import Param
 from ..errors import PluginError
 
-PARAM_KINDS = ("float", "int", "bool", "str", "choice", "path", "floats")
+PARAM_KINDS = ("float", "int", "bool", "str", "choice", "path", "floats", "color")
 
 
 class CheckFailed(Exception):

@@ -7,13 +7,12 @@ tools can supply plugin classes without installing them; the default is
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from .. import registry
-from ..api import Param
+from ..api import Param, resolve
 from ..errors import BadInput
 from .issues import got, short_repr
 
@@ -76,18 +75,14 @@ def check_values(decl: Declared, given: Any, loc: tuple[Any, ...], report: Repor
 
 
 def resolve_values(decl: Declared, *layers: Mapping[str, Any] | None, base_dir: Path | None = None) -> dict[str, Any]:
-    """Plugin defaults, then each layer in turn (later wins), coerced to the declared kind."""
-    out: dict[str, Any] = {n: p.default for n, p in decl.params.items()}
+    """Plugin defaults, then each layer in turn (later wins), coerced to the declared kind
+    (``motorlab.api.resolve``, the one resolution path: ``check_values`` has reported every
+    problem with its place already); paths relative to the protocol's folder."""
+    given: dict[str, Any] = {}
     for layer in layers:
-        out.update(layer or {})
+        given.update(layer or {})
+    out = resolve(tuple(decl.params.values()), given, f"{decl.kind} {decl.name}", check=False)
     for n, v in out.items():
-        p = decl.params[n]
-        if p.kind == "float" and isinstance(v, int) and not isinstance(v, bool):
-            out[n] = float(v)
-        elif p.kind == "int" and isinstance(v, float) and math.isfinite(v):
-            out[n] = int(v)
-        elif p.kind == "floats" and isinstance(v, (list, tuple)):
-            out[n] = [float(x) for x in v]
-        elif p.kind == "path" and isinstance(v, str) and v and base_dir is not None:  # "" = no file
+        if decl.params[n].kind == "path" and isinstance(v, str) and v and base_dir is not None:  # "" = no file
             out[n] = str((base_dir / v).resolve())
     return out
