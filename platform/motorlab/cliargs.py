@@ -46,6 +46,25 @@ def output_dir(path: str | Path, option: str = "-o") -> Path:
     return out
 
 
+def read_json_file(path: str | Path, what: str, where: str | None = None, fix: str = "") -> Any:
+    """The JSON document in a file the user named; BadInput naming the file (``where``, default the
+    path), what the file is (``what``, e.g. "calibration file") and ``fix``, how to put it right."""
+    import json
+
+    where = where or str(path)
+    tail = f"; {fix}" if fix else ""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise BadInput(f"{where}: {what} not found{tail}") from None
+    except json.JSONDecodeError as exc:
+        raise BadInput(f"{where}: {what} is not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}){tail}") from None
+    except UnicodeDecodeError as exc:
+        raise BadInput(f"{where}: {what} is not valid JSON (not UTF-8 text: {exc.reason} at byte {exc.start}){tail}") from None
+    except OSError as exc:
+        raise BadInput(f"{where}: cannot read the {what} ({exc.strerror or exc}){tail}") from None
+
+
 def name_values(items: Iterable[str], declared: Sequence[Param], option: str = "--param") -> dict[str, Any]:
     """``NAME=VALUE`` items checked against declared numeric parameters -> {name: float}."""
     from .registry import did_you_mean

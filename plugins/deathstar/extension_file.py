@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from motorlab.cliargs import read_json_file
 from motorlab.errors import BadInput
 
 from . import extensions, terms
@@ -133,14 +134,7 @@ def save(path: str | Path, cause: str, parameters: Mapping[str, float] | None = 
 def load(path: str | Path) -> ModelCorrection:
     """Read and check a model-extension file; a bad file is BadInput naming it, the field and the valid values."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise BadInput(f"{path}: model-extension file not found (write one with `platform diagnose ... --extension-out {path.name}`)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"{path}: cannot read the model-extension file ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise BadInput(f"{path}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    doc = read_json_file(path, "model-extension file", fix=f"write one with `platform diagnose ... --extension-out {path.name}`")
     if not isinstance(doc, dict):
         raise BadInput(f"{path}: a model-extension file is a JSON object with the fields format, version, target, cause, parameters, terms")
     if doc.get("format") != FORMAT or doc.get("version") != VERSION:

@@ -23,6 +23,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from motorlab.cliargs import read_json_file
 from motorlab.errors import BadInput
 
 
@@ -126,14 +127,7 @@ def check_homography(value: Any, where: str) -> np.ndarray:
 def load_mapping(path: str | Path) -> CameraToProjector:
     """Read a calibration JSON file (or a bare 3x3 list) -> CameraToProjector; BadInput on any problem."""
     p = Path(path)
-    try:
-        data = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise BadInput(f"{p}: homography file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"{p}: cannot read homography file ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise BadInput(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg}); expected a 3x3 list or a calibration file") from None
+    data = read_json_file(p, "homography file", fix="expected a 3x3 list or a calibration file")
     if isinstance(data, list):
         return CameraToProjector(check_homography(data, str(p)))
     if not isinstance(data, dict) or "homography" not in data:

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..cliargs import output_dir
+from ..cliargs import output_dir, read_json_file
 from ..errors import BadInput
 
 
@@ -48,14 +47,7 @@ def _calibration(protocol: Any) -> dict[str, Any] | None:
             p = Path(protocol.base_dir) / p
         where = f"{p} (sensors[{i}].calibration, sensor {s.plugin})"
         fix = "give the JSON file written by `platform calibrate`, or remove 'calibration:' to run uncalibrated"
-        try:
-            content = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise BadInput(f"{where}: calibration file not found; {fix}") from None
-        except OSError as exc:
-            raise BadInput(f"{where}: cannot read the calibration file ({exc.strerror or exc}); {fix}") from None
-        except ValueError as exc:  # JSONDecodeError and UnicodeDecodeError
-            raise BadInput(f"{where}: calibration file is not valid JSON ({exc}); {fix}") from None
+        content = read_json_file(p, "calibration file", where, fix)
         if not isinstance(content, dict):
             kind = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(type(content), "a number")
             raise BadInput(f"{where}: calibration file holds {kind}, not a JSON object; {fix}")
