@@ -381,66 +381,6 @@ class Sensor(ABC):
         """Called when a trial ends."""
 
 
-class ThreadedSensor(Sensor):
-    """A sensor whose events come from a thread of its own (a camera, a network inlet, a script).
-
-    ``start`` calls ``prepare`` (open the device; raise if not configured), then runs
-    ``run_thread`` in a daemon thread; the thread hands events over with ``emit`` and
-    returns when ``stopping`` (``wait(s)`` sleeps but wakes at ``stop``); ``poll``
-    drains what was emitted, oldest first; ``stop`` waits ``join_timeout_s`` for the
-    thread. Subclasses call ``super().__init__()`` and implement ``configure``,
-    ``health`` and ``run_thread``.
-    """
-
-    join_timeout_s: ClassVar[float] = 2.0
-
-    def __init__(self) -> None:
-        self._events = EventBuffer()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    def prepare(self) -> None:
-        """Called by ``start`` before the thread starts."""
-
-    def thread_name(self) -> str:
-        return self.name
-
-    @abstractmethod
-    def run_thread(self) -> None:
-        """The thread's work: emit events until ``stopping``."""
-
-    def start(self) -> None:
-        self.prepare()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self.run_thread, name=self.thread_name(), daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=self.join_timeout_s)
-            self._thread = None
-
-    def poll(self) -> list[SensorEvent]:
-        return self._events.drain()
-
-    def emit(self, *events: SensorEvent) -> None:
-        self._events.push(*events)
-
-    @property
-    def running(self) -> bool:
-        """The thread was started and has not ended."""
-        return self._thread is not None and self._thread.is_alive()
-
-    @property
-    def stopping(self) -> bool:
-        return self._stop.is_set()
-
-    def wait(self, seconds: float) -> bool:
-        """Sleep up to ``seconds``; True (at once) when ``stop`` was called."""
-        return self._stop.wait(seconds)
-
-
 # ---------------------------------------------------------------------------
 # Model extensions (causes of model/data mismatch that `platform diagnose` can name)
 # ---------------------------------------------------------------------------
@@ -500,3 +440,7 @@ def missing_members(obj: Any, interface: type) -> list[str]:
     declared = [n for n in getattr(interface, "__annotations__", {}) if not n.startswith("_")]
     declared += sorted(getattr(interface, "__abstractmethods__", ()))
     return [n for n in declared if not hasattr(obj, n)]
+
+
+# Re-exported here, beside the other plugin interfaces (defined in its own module, which builds on Sensor).
+from .sensor_thread import ThreadedSensor  # noqa: E402, F401

@@ -96,3 +96,16 @@ def test_a_threaded_sensor_passes_check_sensor():
     rep = check_sensor(Ticker, seconds=0.6)
     assert "stop() returned promptly and left no threads running" in rep.passed
 
+
+
+def test_a_run_that_needs_no_thread_starts_none():
+    class InPoll(Ticker):
+        def threaded(self) -> bool:  # e.g. a virtual clock: the work is done inside poll()
+            return False
+
+    s = _configured()
+    s.__class__ = InPoll
+    before = set(threading.enumerate())
+    s.start()
+    assert s._thread is None and not s.running and set(threading.enumerate()) == before
+    s.stop()
