@@ -130,7 +130,7 @@ def _fitts(sc: Scenario, amp: np.ndarray) -> np.ndarray:
 def engage(sc: Scenario, policy: tuple[int, ...] | str, n: int, rng: np.random.Generator) -> ChunkResult:
     """``n`` independent shooters engaging the star under ``policy``."""
     cfg = sc.shooter
-    lag, delay, r = sc.display_lag_s, sc.delay_s, sc.plate_radius_px
+    lag, delay = sc.display_lag_s, sc.delay_s
     seg_start = np.zeros(n)
     x_start = np.tile(np.asarray(sc.x0, float), (n, 1))
     aim = np.tile(np.asarray(sc.start_aim_px, float), (n, 1))
@@ -180,21 +180,8 @@ def engage(sc: Scenario, policy: tuple[int, ...] | str, n: int, rng: np.random.G
         px, py, vx, vy = _seen(sc, seg, t_look)
         lead_x = px[rows, pick] + vx[rows, pick] * (t_fire - t_look)
         lead_y = py[rows, pick] + vy[rows, pick] * (t_fire - t_look)
-        sd = cfg.noise_floor_px + cfg.noise_gain * amp
-        noise = sd[:, None] * rng.standard_normal((i.size, 2))
-        lapse = rng.random(i.size) < cfg.lapse_rate
-        ang = rng.uniform(0.0, 2 * math.pi, i.size)
-        far = r * rng.uniform(2.0, 5.0, i.size)
-        shot_x = lead_x + noise[:, 0] + np.where(lapse, far * np.cos(ang), 0.0)
-        shot_y = lead_y + noise[:, 1] + np.where(lapse, far * np.sin(ang), 0.0)
-        # The hit test at the shot time: nearest active plate within its radius.
-        hx, hy = _plates(sc, seg, t_fire)
-        active = ~np.isfinite(hit[i])
-        if sc.require_plate4_first:
-            active &= (np.arange(5) == 3)[None, :] | np.isfinite(hit[i, 3])[:, None]
-        d = np.where(active, np.hypot(hx - shot_x[:, None], hy - shot_y[:, None]) - r, np.inf)
-        struck = np.argmin(d, axis=1)
-        scored = d[rows, struck] <= 0.0
+        shot_x, shot_y = _endpoint(sc, lead_x, lead_y, amp, rng)
+        struck, scored = _hit_test(sc, seg, t_fire, hit[i], shot_x, shot_y)
         hit[i[scored], struck[scored]] = t_fire[scored]
         dep[i[scored], struck[scored]] = t_fire[scored] + delay
         shots[i] += 1
@@ -211,6 +198,36 @@ def engage(sc: Scenario, policy: tuple[int, ...] | str, n: int, rng: np.random.G
         status[i[over]] = TIMEOUT
         status[i[done & ~over]] = DONE
         live = i[~done]
+    return _result(sc, status, seg_start, x_start, dep, last_shot, shots, misses, hit)
+
+
+def _endpoint(sc: Scenario, lead_x, lead_y, amp, rng: np.random.Generator):
+    """Where each shot lands: the lead point plus motor noise growing with the swing, and now and
+    then a lapse far off (the draws in this order: noise, lapse, its angle, its distance)."""
+    cfg, n = sc.shooter, lead_x.size
+    sd = cfg.noise_floor_px + cfg.noise_gain * amp
+    noise = sd[:, None] * rng.standard_normal((n, 2))
+    lapse = rng.random(n) < cfg.lapse_rate
+    ang = rng.uniform(0.0, 2 * math.pi, n)
+    far = sc.plate_radius_px * rng.uniform(2.0, 5.0, n)
+    return (lead_x + noise[:, 0] + np.where(lapse, far * np.cos(ang), 0.0),
+            lead_y + noise[:, 1] + np.where(lapse, far * np.sin(ang), 0.0))
+
+
+def _hit_test(sc: Scenario, seg, t_fire, hit, shot_x, shot_y):
+    """The hit test at the shot time: the nearest active plate, scored when within its radius."""
+    hx, hy = _plates(sc, seg, t_fire)
+    active = ~np.isfinite(hit)
+    if sc.require_plate4_first:
+        active &= (np.arange(5) == 3)[None, :] | np.isfinite(hit[:, 3])[:, None]
+    d = np.where(active, np.hypot(hx - shot_x[:, None], hy - shot_y[:, None]) - sc.plate_radius_px, np.inf)
+    struck = np.argmin(d, axis=1)
+    return struck, d[np.arange(d.shape[0]), struck] <= 0.0
+
+
+def _result(sc: Scenario, status, seg_start, x_start, dep, last_shot, shots, misses, hit) -> ChunkResult:
+    """Completion times, and for the finished trials the star's tail (spin-overs, the state after the last shot)."""
+    n = status.size
     completion = np.where(status == DONE, np.where(np.isfinite(dep), dep, -np.inf).max(axis=1), np.nan)
     after = np.full((n, 4), np.nan)
     turns = np.full(n, -1)
