@@ -282,7 +282,7 @@ def test_load_refuses_a_plugin_lacking_its_interface(monkeypatch, kind, group, a
 
 
 def test_load_accepts_every_installed_plugin():
-    # A fresh interpreter: under pytest, tests/sensors (no __init__) can shadow the sensors package.
+    # In a fresh interpreter: what the entry points load, not what other tests imported already.
     code = ("from motorlab import registry\n"
             "for kind in ('target', 'sensor', 'model_extension'):\n"
             "    for name in registry.available(kind):\n"
