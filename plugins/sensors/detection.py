@@ -90,6 +90,8 @@ class DetectorConfig:
     ring_fraction: float = 0.5  # the brightest tenth of the ring may reach this fraction of the peak
     k_structure: float = 3.0  # ring spread above this many pixel sigmas: changing structure around it
     duplicate_mean_dn: float = 0.2  # mean |frame - previous| below this: a repeated frame
+    new_fraction: float = 0.5  # a spot not continuing one must have risen by this fraction of its excess since the last exposure
+    continue_px: float = 8.0  # a spot this close to one of the last exposure continues it
     max_rejected: int = 40  # rejected candidates kept per frame (for the audit trail)
 
     @classmethod
@@ -166,8 +168,9 @@ class Reject:
     RING = "ring"  # not brighter than its immediate ring: the edge or corner of something bright
     LOCAL_CHANGE = "local_change"  # changing structure around it (a person, moving content), not a flat screen
     OUTSIDE_MASK = "outside_mask"  # outside the projection
+    STATIC = "static"  # as bright in the previous exposure, where it was no spot: part of the picture (a ghost), not an onset
 
-    ALL = (WEAK, SPECK, TOO_LARGE, BESIDE_LARGE, TOO_WIDE, RING, LOCAL_CHANGE, OUTSIDE_MASK)
+    ALL = (WEAK, SPECK, TOO_LARGE, BESIDE_LARGE, TOO_WIDE, RING, LOCAL_CHANGE, OUTSIDE_MASK, STATIC)
 
 
 @dataclass
@@ -231,6 +234,7 @@ class SpotDetector:
         self._prev: np.ndarray | None = None
         self._level: np.ndarray | None = None  # local level of the residual (reused buffer)
         self._var_typ: tuple[int, float] | None = None
+        self._prev_spots: list[Spot] = []  # spots of the last exposure (a spot near one continues it)
         self._history: collections.deque = collections.deque(maxlen=self.config.change_lag_frames + 1)
         self._pix_ratio = 2.0  # raw pixel sigma / filtered sigma (2 for MJPG noise, 3 for white): measured at warm-up
 
@@ -295,10 +299,10 @@ class SpotDetector:
         if prev is not None and cv2.norm(img, prev, cv2.NORM_L1) <= cfg.duplicate_mean_dn * img.size:
             self.frames_duplicate += 1
             return Detections(status="duplicate", reason="the frame repeats the previous one", frame_index=frame.index)
-        self._history.append((img, self._last_gain))  # recent exposures, for the local-change test
         filt = cv2.boxFilter(img, cv2.CV_32F, (3, 3))
 
         if self._bg is None or self._bg.n < cfg.warmup_frames:
+            self._history.append((img, 1.0, filt))
             self._warm_up(filt, img)
             return Detections(status="warming_up", reason=f"learning the background ({self._bg.n}/{cfg.warmup_frames} frames)", frame_index=frame.index)
 
@@ -306,8 +310,12 @@ class SpotDetector:
         gain = self._global_gain(filt, bg.mean)
         jump = abs(gain / self._last_gain - 1.0)
         self._last_gain = gain
-        # Excess in background units (frame / gain - mean), where the spread was learned.
-        resid = cv2.addWeighted(filt, 1.0 / gain, bg.mean, -1.0, 0.0)
+        self._history.append((img, gain, filt))  # recent exposures: local-change test, what holds still
+        # Excess in grey levels (frame - gain x mean): sensor noise does not scale
+        # with the room light, so the spread is learned and thresholded in grey
+        # levels (in background units a light switched on shrank the learned spread
+        # 1.8x and, once it went off again, noise cleared the thresholds for minutes).
+        resid = cv2.addWeighted(filt, 1.0, bg.mean, -gain, 0.0)
         # Local change (a person, projected content, a lamp's glow) is smooth on the
         # scale of local_px or has edges; a laser spot is a few px. Removing the local
         # level keeps a spot on top of changed content and turns a change into its
@@ -343,6 +351,7 @@ class SpotDetector:
                 self._guard_left -= 1
             self.frames_suppressed += 1
             self._update_background(filt, gain, cfg.relearn_alpha, spots=(), all_rows=True)
+            self._prev_spots = []
             return Detections(status="suppressed", reason=reason or self._guard_reason + " (settling)", frame_index=frame.index, gain=gain)
 
         spots: list[Spot] = []
@@ -357,6 +366,7 @@ class SpotDetector:
                 c.t_ns, c.frame_index = t_ns, frame.index
             del rejected[cfg.max_rejected:]
         self._update_background(filt, gain, cfg.alpha, spots)
+        self._prev_spots = spots
         return Detections(spots, frame_index=frame.index, gain=gain, rejected=rejected)
 
     # -- background -----------------------------------------------------------
@@ -409,7 +419,7 @@ class SpotDetector:
         bg = self._bg
         rows = slice(None) if all_rows else slice(self._phase, None, cfg.row_phases)
         self._phase = (self._phase + 1) % cfg.row_phases
-        norm = filt[rows] if gain == 1.0 else filt[rows] * (1.0 / gain)
+        norm = filt[rows] if gain == 1.0 else filt[rows] * (1.0 / gain)  # the mean learns the picture's shape
         upd = None
         if spots:
             upd = np.full(filt.shape, 255, np.uint8)
@@ -421,6 +431,8 @@ class SpotDetector:
         mean = bg.mean[rows]
         var = bg.var[rows]
         d = norm - mean
+        if gain != 1.0:
+            d *= np.float32(gain)  # the spread is in grey levels of the frame
         if all_rows:
             # The guard relearns everything (a light switched on); the mean is still
             # catching up, so its lag is not noise: the spread waits for the ordinary updates.
@@ -566,8 +578,28 @@ class SpotDetector:
                 if not (0 <= xi < W and 0 <= yi < H and self.mask[yi, xi]):
                     reject(i, Reject.OUTSIDE_MASK, score, (spot.x, spot.y))
                     continue
+            if not self._is_new(gain, loc, gx - xa, gy - ya, sub_lab, spot):
+                reject(i, Reject.STATIC, score, (spot.x, spot.y))
+                continue
             spots.append(spot)
         return spots
+
+    def _is_new(self, gain, loc, ox, oy, comp, spot: Spot) -> bool:
+        """A laser spot is an onset (it has risen since the last exposure) or continues
+        a spot of the last exposure; a ghost the background took in, or fixed content,
+        was as bright before (the difference of the 3x3-filtered frames stays at noise)."""
+        cfg = self.config
+        if len(self._history) < 2 or any(p.distance_to(spot.x, spot.y) <= cfg.continue_px for p in self._prev_spots):
+            return True
+        bw, bh = comp.shape[1], comp.shape[0]
+        gx, gy = spot.bbox[0], spot.bbox[1]
+        now = self._history[-1][2][gy: gy + bh, gx: gx + bw]
+        _, g_then, then = self._history[-2]
+        rise = now - then[gy: gy + bh, gx: gx + bw] * np.float32(gain / g_then)
+        exc = loc[oy: oy + bh, ox: ox + bw]
+        # summed over the component (a matched filter: the noise of one pixel's
+        # difference let a ghost's corner through every few dozen frames)
+        return float(np.sum(rise[comp])) >= cfg.new_fraction * float(np.sum(exc[comp]))
 
     def _not_a_spot(self, img, gain, level, spot: "Spot") -> str:
         """The shape tests: '' for a laser spot, else the ``Reject`` reason.
@@ -594,8 +626,7 @@ class SpotDetector:
         r_far = max(r_in, 2.5 * hi) + 4.0  # the outer edge of the moving test's ring
         x0, x1 = max(0, int(min(ax, bx) - r_far)), min(W, int(max(ax, bx) + r_far) + 2)
         y0, y1 = max(0, int(min(ay, by) - r_far)), min(H, int(max(ay, by) + r_far) + 2)
-        bg = self._bg.mean[y0:y1, x0:x1] + level[y0:y1, x0:x1]
-        patch = img[y0:y1, x0:x1].astype(np.float32) - bg * np.float32(gain)
+        patch = img[y0:y1, x0:x1].astype(np.float32) - self._bg.mean[y0:y1, x0:x1] * np.float32(gain) - level[y0:y1, x0:x1]
         yy, xx = np.ogrid[y0:y1, x0:x1]
         dx, dy = bx - ax, by - ay
         L2 = dx * dx + dy * dy
@@ -612,7 +643,7 @@ class SpotDetector:
         yi, xi = min(max(int(round(spot.y)), 0), H - 1), min(max(int(round(spot.x)), 0), W - 1)
         # the pixel's own spread, but never far above the typical pixel's (a
         # person lingering there may have inflated it)
-        sd_pix = float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio * gain
+        sd_pix = float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio
         spread = 1.4826 * float(np.median(np.abs(ring - m)))
         if spread > cfg.k_structure * sd_pix and not spot.saturated:
             return Reject.LOCAL_CHANGE
@@ -620,7 +651,7 @@ class SpotDetector:
             # The screen around a laser spot holds still: projected content that has
             # appeared and stays is fine, but around a person's reflective badge or
             # a fold of their clothing the picture moves.
-            then, g_then = self._history[0]
+            then, g_then, _ = self._history[0]
             # a ring beyond the largest spot's wings (only the new spot's own light
             # differs there otherwise)
             m_in = max(r_in, 2.5 * hi) + 1.0
@@ -657,7 +688,7 @@ class SpotDetector:
         xb, yb = min(W, gx + bw + pad), min(H, gy + bh + pad)
         raw = img[ya:yb, xa:xb].astype(np.float32)
         # above the background and the local level (a spot on newly projected content)
-        w = raw - (self._bg.mean[ya:yb, xa:xb] + level[ya:yb, xa:xb]) * np.float32(gain)
+        w = raw - self._bg.mean[ya:yb, xa:xb] * np.float32(gain) - level[ya:yb, xa:xb]
         # Weigh only the component's own pixels: noise around the spot would
         # drag the centroid (measured: 0.22 px mean error at 6 sigma this way,
         # 0.39 px with a 2-sigma cut over the bounding box).
@@ -678,7 +709,7 @@ class SpotDetector:
         # per axis, x1.5 in sd because the noise also picks which pixels are in the
         # component (factor measured on synthetic spots, tests/sensors/test_detection.py);
         # 0.02 px floor. sd_raw ~ 3x the 3x3-filtered spread.
-        V = np.where(keep, self._bg.var[ya:yb, xa:xb], 0.0).astype(np.float32) * np.float32(9.0 * gain * gain)
+        V = np.where(keep, self._bg.var[ya:yb, xa:xb], 0.0).astype(np.float32) * np.float32(9.0)
         Mv = cv2.moments(V)
         if Mv["m00"] > 0:
             vx, vy = Mv["m10"] / Mv["m00"] + xa - cx, Mv["m01"] / Mv["m00"] + ya - cy
