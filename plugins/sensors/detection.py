@@ -593,13 +593,16 @@ class SpotDetector:
             return True
         bw, bh = comp.shape[1], comp.shape[0]
         gx, gy = spot.bbox[0], spot.bbox[1]
-        now = self._history[-1][2][gy: gy + bh, gx: gx + bw]
-        _, g_then, then = self._history[-2]
-        rise = now - then[gy: gy + bh, gx: gx + bw] * np.float32(gain / g_then)
-        exc = loc[oy: oy + bh, ox: ox + bw]
-        # summed over the component (a matched filter: the noise of one pixel's
-        # difference let a ghost's corner through every few dozen frames)
-        return float(np.sum(rise[comp])) >= cfg.new_fraction * float(np.sum(exc[comp]))
+        now = self._history[-1][2][gy: gy + bh, gx: gx + bw][comp]
+        need = cfg.new_fraction * float(np.sum(loc[oy: oy + bh, ox: ox + bw][comp]))
+        # against the last exposure, or the one before (a pulse that began late in
+        # the last one rose over two, too dim to be a spot in the first)
+        for _, g_then, then in list(self._history)[-2: -4: -1]:
+            # summed over the component (a matched filter: the noise of one pixel's
+            # difference let a ghost's corner through every few dozen frames)
+            if float(np.sum(now - then[gy: gy + bh, gx: gx + bw][comp] * np.float32(gain / g_then))) >= need:
+                return True
+        return False
 
     def _not_a_spot(self, img, gain, level, spot: "Spot") -> str:
         """The shape tests: '' for a laser spot, else the ``Reject`` reason.

@@ -192,10 +192,10 @@ def test_every_rejection_reason_is_triggered_by_its_own_case():
     assert Reject.LOCAL_CHANGE in got
     seen |= got
 
-    # static: a dot already there in the last exposure, where it was no spot (here the light
-    # jumped then, so that frame was suppressed): part of the picture, not a laser's onset
-    scene, det, i = primed(guard_frames=0)
-    for k, light in enumerate((1.3, 1.3)):
+    # static: a dot already there in the last two exposures, where it was no spot (the light
+    # jumped then, so that frame and the next, settling, were suppressed): part of the picture
+    scene, det, i = primed(guard_frames=1)
+    for k, light in enumerate((1.3, 1.3, 1.3)):
         img = scene.background(i + k) * light
         add_gaussian_spot(img, 400.0, 300.0, 60.0, 1.3)
         d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
@@ -203,7 +203,7 @@ def test_every_rejection_reason_is_triggered_by_its_own_case():
     assert d.status == "ok" and reasons_near(d, 400, 300) == {Reject.STATIC}, (d.status, d.rejected)
     seen |= reasons_near(d, 400, 300)
     # ... while a dot that has just come on is an onset, and the next frame continues it
-    for k in (2, 3):
+    for k in (3, 4):
         img = scene.background(i + k) * 1.3
         add_gaussian_spot(img, 200.0, 300.0, 60.0, 1.3)
         d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
