@@ -29,26 +29,52 @@ def dataset_coulomb() -> Path:
 REPO = Path(__file__).resolve().parents[1]
 
 
+def check_sensor_under_load(sensor, settings=None, attempts: int = 3, **kwargs):
+    """``motorlab.checks.check_sensor`` as a session's frame loop runs (1 ms GIL switch interval,
+    motorlab.display.request_realtime_priority), tried again only when a poll took too long.
+
+    With Python's default 5 ms interval a poll waiting for the GIL held by the sensor's thread took
+    just over the check's 5 ms limit without ever blocking; and a loaded machine deschedules the
+    polling thread for > 5 ms now and then. A poll that really blocks (on the next frame, on a
+    lock held during detection) does so at every attempt and still fails."""
+    import sys
+
+    from motorlab.checks import check_sensor
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(0.001)
+    try:
+        for k in range(attempts):
+            try:
+                return check_sensor(sensor, settings, **kwargs)
+            except Exception as exc:
+                if "poll() took" not in str(exc) or k == attempts - 1:
+                    raise
+    finally:
+        sys.setswitchinterval(interval)
+
+
+def short_pilot_protocol(iti_s: float = 0.2, conditions: tuple[str, ...] | None = ("short-delay", "high-damping")) -> dict:
+    """protocols/pilot.yaml cut to one participant and one main-block trial per condition
+    (default: short-delay, high-damping; None: all), everything else as shipped."""
+    import yaml
+
+    from sensors.simrig.virtual_sessions import short_pilot
+
+    pilot = yaml.safe_load((REPO / "protocols" / "pilot.yaml").read_text())
+    return short_pilot(pilot, 1, conditions, iti_s=iti_s)
+
+
 def run_short_pilot(folder: Path, iti_s: float = 0.2, timeout: float = 240.0):
-    """`platform run` (headless) on protocols/pilot.yaml cut to one participant and two main-block
-    trials (short-delay, high-damping), everything else as shipped; -> (log path, stdout)."""
+    """`platform run` (headless, real time) on ``short_pilot_protocol``; -> (log path, stdout)."""
     import os
     import subprocess
     import sys
 
     import yaml
 
-    protocol = yaml.safe_load((REPO / "protocols" / "pilot.yaml").read_text())
-    protocol["participants"] = {"count": 1, "prefix": "P"}
-    protocol["trial"].update({"iti_s": iti_s, "timeout_s": 6.0})
-    for screen in protocol.get("screens", {}).values():
-        screen["duration_s"] = 0.1
-    main = next(b for b in protocol["blocks"] if b["name"] == "main")
-    main["repetitions"] = 1
-    main["conditions"] = [c for c in main["conditions"] if c["name"] in ("short-delay", "high-damping")]
-    protocol["blocks"] = [main]
     path = folder / "pilot_short.yaml"
-    path.write_text(yaml.safe_dump(protocol))
+    path.write_text(yaml.safe_dump(short_pilot_protocol(iti_s)))
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy", "PYGAME_HIDE_SUPPORT_PROMPT": "1"}
     done = subprocess.run([sys.executable, "-m", "motorlab.cli", "run", str(path), "--out", str(folder), "--headless",
                            "--no-realtime"], env=env, capture_output=True, text=True, timeout=timeout)

@@ -28,6 +28,7 @@ from .simrig.session import SETTINGS, RigSession
 __all__ = ["SimulatedRigSensor"]
 
 _MAX_SLEEP_S = 0.05  # wake at least this often to notice stop()
+_BEHIND_S = 0.002  # wait this long for the main thread's next poll when it lags
 
 
 class SimulatedRigSensor(Sensor):
@@ -93,7 +94,8 @@ class SimulatedRigSensor(Sensor):
                 if wait > 0:
                     self._stop.wait(min(wait, _MAX_SLEEP_S))
                     continue
-                rig.on_camera(clock.now_ns())
+                if not rig.on_camera(clock.now_ns()):
+                    self._stop.wait(_BEHIND_S)  # a frame is due, but the shooter (main thread) has not planned that far
         except Exception as exc:  # report, never die silently: health() turns not ok
             error = f"{type(exc).__name__}: {exc}"
             now = clock.now_ns()

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from motorlab.api import SensorContext
-from motorlab.checks import check_sensor
 from motorlab.clock import SessionClock
 from motorlab.errors import BadInput
 from sensors.nir_camera import NIRCameraSensor
 from sensors.synthetic_views import SpotScene
+from tests.conftest import check_sensor_under_load
 
 FPS = 30.0
 PULSES = {18: (200.0, 150.0), 30: (450.0, 320.0), 31: (450.0, 320.0)}
@@ -35,21 +35,23 @@ def video(tmp_path_factory):
     return path
 
 
-def run_to_end(sensor, timeout_s=10.0):
+def run_to_end(sensor, timeout_s=120.0):
+    """Poll until the source has ended (a generous deadline: 42 frames take 1.4 s unloaded)."""
     events = []
     sensor.start()
     t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
+    ended = False
+    while not ended and time.monotonic() < t_end:
         events += sensor.poll()
-        if sensor.health().reason.startswith("source ended"):
-            break
+        ended = sensor.health().reason.startswith("source ended")
         time.sleep(0.01)
     sensor.stop()
+    assert ended, f"the video did not end within {timeout_s} s: {sensor.health().reason}"
     return events + sensor.poll()
 
 
 def test_passes_the_core_sensor_check(video):
-    rep = check_sensor(NIRCameraSensor, {"source": str(video)}, seconds=1.0)
+    rep = check_sensor_under_load(NIRCameraSensor, {"source": str(video)}, seconds=1.0)
     assert rep is not None
 
 

@@ -24,7 +24,10 @@ from sensors.latch import LatchConfig
 from sensors.simrig.accuracy import rig_accuracy
 from sensors.simrig.camera_rig import expected_latency_s
 from sensors.simrig.geometry import apply
+from sensors.simrig.latency_budget import budget_rows, read_topics
 from sensors.simrig.session import build_configs, settings_defaults
+from sensors.simrig.virtual_sessions import run_protocol
+from tests.conftest import short_pilot_protocol
 
 NS = 1_000_000_000
 SENSOR = "simulated_rig"
@@ -75,7 +78,10 @@ def test_every_departure_follows_the_rule_per_hit(pilot):
     final = {}
     for _, m, _ in topics["/target/state"]:
         final[m["trial_index"]] = m["state"]["departures"]
+    rig = _configured(topics)[0][1]
     for log_time, h in applied:
+        # every hit of the rig arrives the same time after its own time: half an exposure + the measured latency
+        assert h["latency_s"] == pytest.approx(rig["exposure_s"] / 2 + rig["latency_s"], abs=2e-9)
         wanted = h["t_trial"] + delay[h["trial_index"]]
         assert h["departure_s"] == pytest.approx(max(wanted, h["first_frame_s"]), abs=1e-9)
         assert h["late_by_s"] == pytest.approx(max(0.0, h["first_frame_s"] - wanted), abs=1e-9)
@@ -216,3 +222,50 @@ def test_audit_stays_within_its_budget(pilot):
     minutes = (max(times) - min(times)) / NS / 60
     assert total / n_hits <= 100_000
     assert total / minutes <= 5_000_000
+
+
+# -- the same pilot on a virtual clock: the rig's own latency, without the machine's load ----------
+
+
+@pytest.fixture(scope="module")
+def virtual_pilot(tmp_path_factory):
+    """Topics of the shortened pilot, every main-block condition once, run by the real scheduler on
+    a virtual clock (sensors.simrig.virtual_sessions.run_protocol): the host polls at every frame."""
+    protocol = short_pilot_protocol(iti_s=0.7, conditions=None)
+    out = run_protocol(protocol, tmp_path_factory.mktemp("virtual_pilot"), "shortened pilot")
+    assert out.status == "completed", out
+    return read_topics(out.log)
+
+
+def test_with_the_papers_latency_every_departure_is_at_most_one_display_frame_late(virtual_pilot):
+    """Issue 10's goal: median late_by_s at most one display frame. A plate leaves at
+    max(hit + 0.1 s, the first frame not yet shown when the hit arrived); the rig's hits arrive
+    display lag + half a camera period + camera delay (the paper's ~0.1 s) after their own time."""
+    topics = virtual_pilot
+    rig = next(m["data"] for _, m in topics[f"/sensor/{SENSOR}/status"] if m["data"].get("status") == "configured")
+    chain = rig["exposure_s"] / 2 + rig["latency_s"]  # arrival - hit time, the same for every hit
+    assert chain == pytest.approx(0.1, abs=0.003)  # Brown (2016) Section 4: "roughly 0.1 s"
+    t0 = {m["trial_index"]: m["t_ns"] for _, m in topics["/trial"] if m["event"] == "motion_start"}
+    frames = sorted((m["t_flip_ns"], m["t_deadline_ns"]) for _, m in topics["/render/frames"])
+    flips = np.array([f for f, _ in frames])
+    period = float(np.median(np.diff(flips))) / NS
+    arrivals = {m["t_ns"]: m["t_arrival_ns"] for _, m in topics[f"/sensor/{SENSOR}/hit"]}
+    late = []
+    for _, h in topics["/hits"]:
+        if h["phase"] != "motion" or h.get("departure_s") is None:
+            continue
+        arrival = arrivals[h["t_ns"]]
+        assert (arrival - h["t_ns"]) / NS == pytest.approx(chain, abs=2e-9)
+        # on a virtual clock the host has every hit at the first flip after it arrived
+        first = (frames[int(np.searchsorted(flips, arrival, side="left"))][1] - t0[h["trial_index"]]) / NS
+        wanted = h["t_trial"] + 0.1
+        assert h["first_frame_s"] == pytest.approx(first, abs=1e-9)
+        assert h["departure_s"] == pytest.approx(max(wanted, first), abs=1e-9)
+        assert h["late_by_s"] == pytest.approx(max(0.0, first - wanted), abs=1e-9)
+        assert h["late_by_s"] <= max(0.0, chain - 0.1) + period + 1e-9
+        late.append(h["late_by_s"])
+    assert len(late) >= 10
+    assert np.median(late) <= period
+    # the budget (benchmarks/bench_rig_latency.py) adds up to what the target did
+    for r in budget_rows(topics):
+        assert r["late_by_s"] == pytest.approx(max(0.0, r["arrival_minus_hit_s"] - r["delay_s"] + r["frame_wait_s"]), abs=2e-9)

@@ -104,17 +104,22 @@ def test_recoil_smear_gives_one_hit_nearer_its_start():
     pairs, false_hits = match(pulses, hits, max_px=30.0)
     # 28/30 with hits at onset (the first frame only), 29/30 when they waited for the pulse's end
     assert len(pairs) >= 28
-    # Known detector/latch weakness (see the xfail below): a smear split over two
-    # exposures is now and then reported twice. Most pulses must still be one hit.
+    # A smear the detector rejects in its first frame is reported from the next one, farther up
+    # the streak (see the xfail below). Most pulses must still be one hit near their start.
     assert false_hits <= 2
     to_start = np.array([p[3] for p in pairs])
     to_end = np.array([math.hypot(h.x - p.x, h.y - (p.y - 60.0)) for p, h, _, _ in pairs])
     assert np.mean(to_start < to_end) > 0.9
 
 
-@pytest.mark.xfail(strict=False, reason="latch: a fast recoil smear (~35 camera px in 25 ms) split over two "
-                   "exposures reappears > radius_px (25 camera px) from where the first frame saw it, so it "
-                   "starts a second track and a second hit (reported to the sensors engineer)")
+@pytest.mark.xfail(strict=False, reason=(
+    "measured on seeds 3-12 (300 pulses, 160 px accelerating recoil, 30 fps, 20 ms exposure): no pulse gives "
+    "two hits any more (the latch follows the smear across the closed shutter), but 32 miss the 40 px bound. "
+    "14 (4.7 %) began while the shutter was closed (or < 1 ms before an exposure ended) and had moved > 40 "
+    "projector px by the first exposure that saw them: no camera can report their start, and this test's "
+    ">= 29/30 allows 3.3 %. 18 (6 %) are detection.py's: the first frame's long smear is rejected by its "
+    "shape tests (local_change 16, too_large 2; the dim fast end of an accelerating smear lies beyond the "
+    "measured streak end, in the ring), so the hit comes from the next frame, 15-24 ms late and ~40 px up"))
 def test_long_recoil_streak_gives_one_hit_at_its_start():
     pulses = pulse_train(30, seed=3, recoil=160.0)
     _, frames, hits = run_pulses(pulses)

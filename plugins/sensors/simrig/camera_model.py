@@ -34,7 +34,9 @@ from .shooter import Pulse
 class CameraConfig:
     fps: float = 30.0
     exposure_s: float = 0.02
-    delay_s: float = 0.08  # end of exposure -> arrival at the host (mean)
+    # end of exposure -> arrival at the host (mean): readout + USB + driver; with the display lag and the
+    # half period waited for an exposure's end, the paper's ~0.1 s (see simrig.session's camera_delay_s)
+    delay_s: float = 0.063
     jitter_s: float = 0.002  # SD of the arrival time
     drop_rate: float = 0.0  # probability that a frame is lost
     read_noise_dn: float = 2.0  # SD of the sensor noise in the dark

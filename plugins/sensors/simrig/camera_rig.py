@@ -113,10 +113,12 @@ class CameraRig:
         """The next frame the camera will expose (dropped or not)."""
         return self._next
 
-    def process_until(self, t_s: float) -> list[ProcessedFrame]:
-        """Expose every frame whose arrival time is <= t_s; detect the delivered ones."""
+    def process_until(self, t_s: float, lit_until_s: float = float("inf")) -> list[ProcessedFrame]:
+        """Expose every frame whose arrival time is <= t_s; detect the delivered ones.
+        ``lit_until_s``: the light is known up to then (every pulse starting before it
+        has been added), so a frame whose exposure ends later waits."""
         out = []
-        while self._next.t_arrival_s <= t_s:
+        while self._next.t_arrival_s <= t_s and self._next.t_end_s <= lit_until_s:
             pf = self._process(self._next)
             self._next = self.clock.next()
             if pf is not None:
@@ -148,6 +150,11 @@ class CameraRig:
         st.last_status, st.last_reason = det.status, det.reason
         st.level_sum += float(img[::8, ::8].mean())
         return ProcessedFrame(ft, frame, det, hits, img if self.keep_images else None)
+
+    def exposure_end_ns(self, hit: Hit) -> int:
+        """When the exposure of ``hit``'s onset frame ended, on the session clock (the camera's truth)."""
+        start = hit.t_device_ns / NS - self.device_clock_offset_s
+        return int(round((start + self.camera_config.exposure_s) * NS))
 
     def flush(self) -> list[Hit]:
         return self.pipeline.flush()

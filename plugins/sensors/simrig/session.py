@@ -54,7 +54,11 @@ SETTINGS: tuple[Param, ...] = (
     Param("camera_fps", 30.0, "Hz", 5.0, 240.0, doc="camera frame rate"),
     Param("resolution", "320x240", kind="choice", choices=RESOLUTIONS, doc="camera frame size"),
     Param("exposure_s", 0.02, "s", 0.0005, 0.2, doc="exposure time (at most the frame period)"),
-    Param("camera_delay_s", 0.08, "s", 0.0, 1.0, doc="end of exposure to arrival at the host (readout + USB + driver)"),
+    # 0.063: display lag 0.02 + the mean wait for the end of the exposure that sees an event (half
+    # a camera period, 1/60 s at 30 fps) + 0.063 = 0.0997 s from what the screen shows to the frame at
+    # the host, the paper's simulator's "image acquisition delay (roughly 0.1 s)" (Section 4) that it
+    # compensates hits with. (0.08 put that chain at 0.117 s, every departure a display frame late.)
+    Param("camera_delay_s", CameraConfig.delay_s, "s", 0.0, 1.0, doc="end of exposure to arrival at the host (readout + USB + driver)"),
     Param("jitter_s", 0.002, "s", 0.0, 0.05, doc="SD of the frame arrival time"),
     Param("drop_rate", 0.01, "", 0.0, 0.9, doc="fraction of frames lost"),
     Param("ambient_dn", 25.0, "DN", 0.0, 200.0, doc="ambient IR level (grey levels at the configured exposure)"),
@@ -144,6 +148,7 @@ class RigSession:
         self._trial_index: int | None = None
         self._pre_trials = 0  # activator phases started (seeds the shooter before motion)
         self._pending_truth: list[Pulse] = []
+        self._lit_until_s = -float("inf")  # the shooter's pulses are known up to this session time
         self._all_pulses = 0
         self._last_stats_ns = t_start_ns
         self._last_status = ""
@@ -195,6 +200,9 @@ class RigSession:
         if pulses:
             self.camera.add_pulses(pulses)
             self._pending_truth.extend(pulses)
+        # Every pulse that starts by now is planned (the shooter fires no earlier than it looks),
+        # so the camera may expose up to now; a frame ending later waits for the next call.
+        self._lit_until_s = max(self._lit_until_s, now_ns / NS)
         still = []
         for p in self._pending_truth:
             if p.t_on_s * NS <= now_ns:
@@ -220,8 +228,12 @@ class RigSession:
     def next_frame_arrival_ns(self) -> int:
         return int(round(self.camera.next_timing.t_arrival_s * NS))
 
-    def on_camera(self, now_ns: int) -> None:
-        for pf in self.camera.process_until(now_ns / NS):
+    def on_camera(self, now_ns: int) -> int:
+        """Deliver the frames due by ``now_ns`` whose light is known; -> how many were exposed.
+        (On a loaded machine the main thread can fall behind the camera's thread: a frame
+        rendered before its pulse was planned would miss a laser a real camera sees.)"""
+        exposed = self.camera.stats.exposed
+        for pf in self.camera.process_until(now_ns / NS, self._lit_until_s):
             arrival = pf.frame.t_arrival_ns
             self.last_frame_ns = arrival
             det = pf.detections
@@ -239,6 +251,8 @@ class RigSession:
                     "peak": float(h.peak), "sigma_score": float(h.sigma_score), "is_streak": bool(h.is_streak),
                     "held": bool(h.held), "latency_s": float(h.latency_s),
                     "onset_arrival_ns": int(h.t_arrival_ns),
+                    # ground truth of the simulated camera, for latency accounting (where the time goes)
+                    "t_exposure_end_ns": self.camera.exposure_end_ns(h),
                 }, t_device_ns=h.t_device_ns, t_arrival_ns=arrival))
             if self.audit is not None:  # here, in the camera thread: JPEG encoding never delays a display frame
                 self.audit.observe(pf.frame, det, pf.hits, in_trial=self._t0_ns is not None)
@@ -251,6 +265,7 @@ class RigSession:
                     "hits": st.hits, "suppressed": st.suppressed, "mean_level": st.level_sum / max(st.delivered, 1),
                     "detector_status": det.status,
                 }, t_device_ns=pf.frame.t_device_ns, t_arrival_ns=arrival))
+        return self.camera.stats.exposed - exposed
 
     # -- events --------------------------------------------------------------
     def emit(self, ev: SensorEvent) -> None:

@@ -48,6 +48,20 @@ def short_protocol(seed: int, drop_rate: float = 0.3, lapse_rate: float = 0.2, t
     }
 
 
+def short_pilot(pilot: dict[str, Any], repetitions: int = 1, conditions: tuple[str, ...] | None = None,
+                iti_s: float = 0.7, timeout_s: float = 6.0) -> dict[str, Any]:
+    """protocols/pilot.yaml (as loaded) cut to one participant and its main block
+    (``repetitions`` x ``conditions``, default all), screens 0.1 s; everything else as shipped."""
+    protocol = dict(pilot, participants={"count": 1, "prefix": "P"})
+    protocol["trial"] = {**pilot["trial"], "iti_s": iti_s, "timeout_s": timeout_s}
+    protocol["screens"] = {k: {**v, "duration_s": 0.1} for k, v in (pilot.get("screens") or {}).items()}
+    main = dict(next(b for b in pilot["blocks"] if b["name"] == "main"), repetitions=int(repetitions))
+    if conditions is not None:
+        main["conditions"] = [c for c in main["conditions"] if c["name"] in conditions]
+    protocol["blocks"] = [main]
+    return protocol
+
+
 @dataclass
 class SessionOutcome:
     seed: int
@@ -56,6 +70,7 @@ class SessionOutcome:
     bound_s: float  # the plan's upper bound
     trials: list[dict[str, Any]] = field(default_factory=list)  # per attempt: index, status, end_reason, reason
     lost_activator_hits: int = 0  # pulses inside the activator ring that the host never registered
+    log: Path | None = None
 
     @property
     def hung(self) -> bool:
@@ -67,17 +82,25 @@ class SessionOutcome:
 
 def run_short_session(out_dir: str | Path, seed: int, **protocol_overrides: Any) -> SessionOutcome:
     """Plan and run one short session through the real scheduler on a virtual clock."""
+    return run_protocol(short_protocol(seed, **protocol_overrides), out_dir, f"short session {seed}",
+                        log_name=f"session-{seed}.mcap")
+
+
+def run_protocol(protocol: dict[str, Any], out_dir: str | Path, label: str = "protocol",
+                 participant: str = "P01", log_name: str = "session.mcap") -> SessionOutcome:
+    """Run ``participant``'s first session of a protocol (a dict, as a YAML file would load)
+    through the real scheduler on a virtual clock, with the seeds ``platform run`` gives it;
+    the log is ``out_dir/log_name`` (``SessionOutcome.log``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    proto = load_protocol_bytes(yaml.safe_dump(short_protocol(seed, **protocol_overrides)).encode(),
-                                label=f"short session {seed}", base_dir=out_dir)
-    plan = plan_session(proto, "P01", out_dir / "ledger.json")
+    proto = load_protocol_bytes(yaml.safe_dump(protocol).encode(), label=label, base_dir=out_dir)
+    plan = plan_session(proto, participant, out_dir / "ledger.json")
     bound = plan.estimated_duration_s()
     clock = VirtualClock(limit_ns=int((bound + MARGIN_S) * 1e9))
     cfg = SessionConfig(
-        study=proto.study, participant="P01", items=list(plan.items), out_path=out_dir / f"session-{seed}.mcap",
-        seed=derive_seed(int(proto.seed), "P01", 1, "sensors"), projector_size=(1280, 720), headless=True,
-        realtime=False, clock=clock,
+        study=proto.study, participant=participant, items=list(plan.items), out_path=out_dir / log_name,
+        seed=derive_seed(int(proto.seed), participant, 1, "sensors"), projector_size=tuple(proto.display.projector_size),
+        frame_rate_hz=float(proto.display.fps), headless=True, realtime=False, clock=clock,
     )
     try:
         result = SessionRunner(cfg).run()
@@ -87,7 +110,8 @@ def run_short_session(out_dir: str | Path, seed: int, **protocol_overrides: Any)
         status, attempts = "hung", []
     rows = [{"index": r.index, "status": r.status, "end_reason": r.outcome.get("end_reason"), "reason": r.reason}
             for r in attempts]
-    return SessionOutcome(seed, status, clock.now_s(), bound, rows, lost_activator_hits(cfg.out_path))
+    seed = int(proto.seed)
+    return SessionOutcome(seed, status, clock.now_s(), bound, rows, lost_activator_hits(cfg.out_path), cfg.out_path)
 
 
 def lost_activator_hits(log_path: Path) -> int:
