@@ -39,7 +39,7 @@ def check_sensor_under_load(sensor, settings=None, attempts: int = 3, **kwargs):
     lock held during detection) does so at every attempt and still fails."""
     import sys
 
-    from motorlab.checks import check_sensor
+    from motorlab.checks import PluginCheckError, check_sensor
 
     interval = sys.getswitchinterval()
     sys.setswitchinterval(0.001)
@@ -47,8 +47,9 @@ def check_sensor_under_load(sensor, settings=None, attempts: int = 3, **kwargs):
         for k in range(attempts):
             try:
                 return check_sensor(sensor, settings, **kwargs)
-            except Exception as exc:
-                if "poll() took" not in str(exc) or k == attempts - 1:
+            except PluginCheckError as exc:
+                failed = [msg for _, msg in exc.report.failures]
+                if k == attempts - 1 or len(failed) != 1 or not failed[0].startswith("poll() took"):
                     raise
     finally:
         sys.setswitchinterval(interval)
