@@ -43,7 +43,8 @@ def read_topics(log: str | Path, prefix: str = "/sensor/simulated_rig/") -> dict
 
 
 def budget_rows(topics: dict[str, list[tuple[int, dict]]], sensor: str = "simulated_rig") -> list[dict[str, Any]]:
-    """One row per motion hit that the target applied (``late_by_s`` logged), in seconds."""
+    """One row per motion hit that the target applied (``late_by_s`` logged), in seconds
+    (hits while the star is still held, phase "delay", leave it at motion start at the latest)."""
     t0 = {m["trial_index"]: m["t_ns"] for _, m in topics["/trial"] if m["event"] == "motion_start"}
     delay = {m["trial_index"]: m["params"]["target_params"].get("shot_to_departure_s")
              for _, m in topics["/trial"] if m["event"] == "prepare"}
@@ -51,7 +52,7 @@ def budget_rows(topics: dict[str, list[tuple[int, dict]]], sensor: str = "simula
     truths = [m["data"] for _, m in topics[f"/sensor/{sensor}/truth"]]
     rows = []
     for log_ns, h in topics["/hits"]:
-        if h.get("late_by_s") is None or h["t_ns"] not in events:
+        if h.get("phase") != "motion" or h.get("late_by_s") is None or h["t_ns"] not in events:
             continue
         ev = events[h["t_ns"]]
         d, i = ev["data"], h["trial_index"]
