@@ -122,7 +122,7 @@ def test_plugin_runs_in_real_time_and_shoots_the_activator():
         # Wait for the conditions, with deadlines generous for a loaded machine (unloaded: a hit
         # in ~0.5 s, a fresh frame at every poll).
         t_end = time.perf_counter() + 60.0
-        while time.perf_counter() < t_end and not any(e.kind == "hit" for e in events):
+        while time.perf_counter() < t_end and sum(e.kind == "hit" for e in events) < 3:
             events += sensor.poll()
             time.sleep(1 / 60)
         t_end = time.perf_counter() + 20.0
@@ -139,11 +139,19 @@ def test_plugin_runs_in_real_time_and_shoots_the_activator():
     assert fresh, f"newest frame {(clock.now_ns() - (health.last_frame_ns or 0)) / NS:.2f} s old"
     kinds = {e.kind for e in events}
     assert {"status", "truth", "hit"} <= kinds
-    hit = next(e for e in events if e.kind == "hit")
-    truth = next(e for e in events if e.kind == "truth")
-    assert truth.data["intended"] == "activator"
-    assert math.hypot(hit.data["x"] - truth.data["x"], hit.data["y"] - truth.data["y"]) < 4.0
-    assert hit.t_ns < hit.t_arrival_ns <= clock.now_ns()
+    # The activator stays up (no host registers the hits), so the shooter shoots it again: each hit
+    # is paired with its own pulse (nearest target time). One onset hit in ~300 lands up to ~10 px
+    # off (a pulse caught dimly at an exposure's end, tests/sensors/test_simrig_camera.py): the
+    # median of three is held to the single-hit bound, each hit to the tail.
+    hits = [e for e in events if e.kind == "hit"][:3]
+    truths = [e for e in events if e.kind == "truth"]
+    assert len(hits) == 3 and all(t.data["intended"] == "activator" for t in truths)
+    own = [min(truths, key=lambda t: abs(t.data["t_target_ns"] - h.t_ns)) for h in hits]
+    assert len({id(t) for t in own}) == 3
+    assert all(abs(t.data["t_target_ns"] - h.t_ns) < NS / 30 for h, t in zip(hits, own))
+    miss = [math.hypot(h.data["x"] - t.data["x"], h.data["y"] - t.data["y"]) for h, t in zip(hits, own)]
+    assert np.median(miss) < 4.0 and max(miss) < 15.0, miss
+    assert all(h.t_ns < h.t_arrival_ns <= clock.now_ns() for h in hits)
     ts = [e.t_arrival_ns for e in events if e.kind in ("hit", "frame", "status") and e.t_arrival_ns]
     assert ts == sorted(ts)
 
