@@ -114,11 +114,11 @@ def test_recoil_smear_gives_one_hit_nearer_its_start():
 
 @pytest.mark.xfail(strict=False, reason=(
     "measured on seeds 3-12 (300 pulses, 160 px accelerating recoil, 30 fps, 20 ms exposure): no pulse gives "
-    "two hits any more (the latch follows the smear across the closed shutter), but 32 miss the 40 px bound. "
+    "two hits any more (the latch follows the smear across the closed shutter), but 34 miss the 40 px bound. "
     "14 (4.7 %) began while the shutter was closed (or < 1 ms before an exposure ended) and had moved > 40 "
     "projector px by the first exposure that saw them: no camera can report their start, and this test's "
-    ">= 29/30 allows 3.3 %. 18 (6 %) are detection.py's: the first frame's long smear is rejected by its "
-    "shape tests (local_change 16, too_large 2; the dim fast end of an accelerating smear lies beyond the "
+    ">= 29/30 allows 3.3 %. 20 (6.7 %) are detection.py's: the first frame's long smear is rejected by its "
+    "shape tests (local_change 18, too_large 2; the dim fast end of an accelerating smear lies beyond the "
     "measured streak end, in the ring), so the hit comes from the next frame, 15-24 ms late and ~40 px up"))
 def test_long_recoil_streak_gives_one_hit_at_its_start():
     pulses = pulse_train(30, seed=3, recoil=160.0)
