@@ -20,7 +20,7 @@ import threading
 import traceback
 from typing import Any
 
-from motorlab.api import Sensor, SensorContext, SensorEvent, SensorHealth, resolve
+from motorlab.api import SensorContext, SensorEvent, SensorHealth, ThreadedSensor, resolve
 from motorlab.errors import BadInput
 
 from .simrig.session import SETTINGS, RigSession
@@ -31,17 +31,16 @@ _MAX_SLEEP_S = 0.05  # wake at least this often to notice stop()
 _BEHIND_S = 0.002  # wait this long for the main thread's next poll when it lags
 
 
-class SimulatedRigSensor(Sensor):
+class SimulatedRigSensor(ThreadedSensor):
     name = "simulated_rig"
     version = "0.1.0"
     settings = SETTINGS
 
     def __init__(self) -> None:
+        super().__init__()
         self._settings: dict[str, Any] | None = None
         self._ctx: SensorContext | None = None
         self._rig: RigSession | None = None
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
         self._error: str = ""
         self._main_lock = threading.Lock()
         self._in_poll = False  # camera frames delivered in poll() (virtual clock), not by a thread
@@ -58,7 +57,7 @@ class SimulatedRigSensor(Sensor):
         self._ctx = context
         self._rig = None  # a new configuration is a new rig: calibrated and timed afresh at start()
 
-    def start(self) -> None:
+    def prepare(self) -> None:
         if self._ctx is None or self._settings is None:
             raise RuntimeError("simulated_rig: start() before configure()")
         self.stop()
@@ -70,32 +69,28 @@ class SimulatedRigSensor(Sensor):
                                seed=int(ctx.seed), t_start_ns=now, earlier=self._rig)
         self._rig.emit(SensorEvent("status", now, self._rig.describe(), t_arrival_ns=now))
         self._error = ""
-        self._stop.clear()
         # On a virtual clock (motorlab.clock.VirtualClock: tests, benchmarks) time moves only with
         # the host's frames, so the camera's frames are delivered inside poll(), by the same code.
         self._in_poll = bool(getattr(ctx.clock, "virtual", False))
-        if not self._in_poll:
-            self._thread = threading.Thread(target=self._camera_loop, name="simulated_rig camera", daemon=True)
-            self._thread.start()
 
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+    def threaded(self) -> bool:
+        return not self._in_poll
+
+    def thread_name(self) -> str:
+        return "simulated_rig camera"
 
     # -- the camera thread ----------------------------------------------------
-    def _camera_loop(self) -> None:
+    def run_thread(self) -> None:
         rig, clock = self._rig, self._ctx.clock
         try:
-            while not self._stop.is_set():
+            while not self.stopping:
                 due = rig.next_frame_arrival_ns()
                 wait = (due - clock.now_ns()) / 1e9
                 if wait > 0:
-                    self._stop.wait(min(wait, _MAX_SLEEP_S))
+                    self.wait(min(wait, _MAX_SLEEP_S))
                     continue
                 if not rig.on_camera(clock.now_ns()):
-                    self._stop.wait(_BEHIND_S)  # a frame is due, but the shooter (main thread) has not planned that far
+                    self.wait(_BEHIND_S)  # a frame is due, but the shooter (main thread) has not planned that far
         except Exception as exc:  # report, never die silently: health() turns not ok
             error = f"{type(exc).__name__}: {exc}"
             now = clock.now_ns()
@@ -117,7 +112,7 @@ class SimulatedRigSensor(Sensor):
 
     def health(self) -> SensorHealth:
         rig = self._rig
-        alive = (self._in_poll and rig is not None) or (self._thread is not None and self._thread.is_alive())
+        alive = (self._in_poll and rig is not None) or self.running
         ok = alive and not self._error
         reason = self._error or ("" if alive else "camera thread not running")
         stats = {}
