@@ -1,0 +1,229 @@
+"""What makes a component a laser spot: its measurement (sub-pixel centroid, a
+streak's start) and the shape and onset tests, as a part of ``SpotDetector``."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .detection_types import Reject, Spot
+
+
+class SpotShape:
+    """The per-component tests of ``SpotDetector`` (uses its config, background and history)."""
+
+    def _is_new(self, gain, loc, ox, oy, comp, spot: Spot) -> bool:
+        """A laser spot is an onset (it has risen since the last exposure) or continues
+        a spot of the last exposure; a ghost the background took in, or fixed content,
+        was as bright before (the difference of the 3x3-filtered frames stays at noise)."""
+        cfg = self.config
+        if len(self._history) < 2 or any(p.distance_to(spot.x, spot.y) <= cfg.continue_px for p in self._prev_spots):
+            return True
+        bw, bh = comp.shape[1], comp.shape[0]
+        gx, gy = spot.bbox[0], spot.bbox[1]
+        now = self._history[-1][2][gy: gy + bh, gx: gx + bw][comp]
+        need = cfg.new_fraction * float(np.sum(loc[oy: oy + bh, ox: ox + bw][comp]))
+        # against the last exposure, or the one before (a pulse that began late in
+        # the last one rose over two, too dim to be a spot in the first)
+        for _, g_then, then in list(self._history)[-2: -4: -1]:
+            # summed over the component (a matched filter: the noise of one pixel's
+            # difference let a ghost's corner through every few dozen frames)
+            if float(np.sum(now - then[gy: gy + bh, gx: gx + bw][comp] * np.float32(gain / g_then))) >= need:
+                return True
+        return False
+
+    def _not_a_spot(self, img, gain, level, spot: "Spot") -> str:
+        """The shape tests: '' for a laser spot, else the ``Reject`` reason.
+
+        Around the spot (a dot, or a streak's segment) a ring from ~2.5 PSF sigmas
+        out must be flat screen: its brightest tenth well below the spot's peak
+        (else it is the edge or corner of something bright) and its spread at
+        the noise (else changing structure: clothing, a moving outline). A dot
+        must be wider than one pixel and no wider than the declared spot size.
+        """
+        cfg = self.config
+        lo, hi = cfg.spot_sigma_px
+        H, W = img.shape
+        if not spot.saturated and spot.width_px > 1.15 * hi + 0.2:
+            return Reject.TOO_WIDE  # (a streak's width is its PSF's too)
+        if not spot.is_streak and spot.width_px < cfg.narrow_width_px and spot.sigma_score < cfg.k_peak_narrow * self.k_scale:
+            # MJPG noise at threshold comes in narrow blobs (sigma ~0.5 px); a dim
+            # laser dot is wider (its core alone measures >= 0.65 px)
+            return Reject.SPECK
+        ax, ay = spot.x, spot.y
+        bx, by = spot.other_end or (ax, ay)
+        r_in = max(3.5, 2.5 * min(max(spot.width_px, lo), hi))
+        r_out = r_in + 3.0
+        r_far = max(r_in, 2.5 * hi) + 4.0  # the outer edge of the moving test's ring
+        x0, x1 = max(0, int(min(ax, bx) - r_far)), min(W, int(max(ax, bx) + r_far) + 2)
+        y0, y1 = max(0, int(min(ay, by) - r_far)), min(H, int(max(ay, by) + r_far) + 2)
+        patch = img[y0:y1, x0:x1].astype(np.float32) - self._bg.mean[y0:y1, x0:x1] * np.float32(gain) - level[y0:y1, x0:x1]
+        yy, xx = np.ogrid[y0:y1, x0:x1]
+        dx, dy = bx - ax, by - ay
+        L2 = dx * dx + dy * dy
+        u = 0.0 if L2 == 0 else np.clip(((xx - ax) * dx + (yy - ay) * dy) / L2, 0.0, 1.0)
+        dist = np.hypot(xx - (ax + u * dx), yy - (ay + u * dy))
+        ring = patch[(dist >= r_in) & (dist <= r_out)]
+        core = dist <= 1.5
+        if ring.size < 12 or not core.any():
+            return ""
+        m = float(np.median(ring))
+        top = float(patch[core].max()) - m
+        if float(np.percentile(ring, 90)) - m > cfg.ring_fraction * top:
+            return Reject.RING
+        yi, xi = min(max(int(round(spot.y)), 0), H - 1), min(max(int(round(spot.x)), 0), W - 1)
+        # the pixel's own spread, but never far above the typical pixel's (a
+        # person lingering there may have inflated it)
+        sd_pix = float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio
+        spread = 1.4826 * float(np.median(np.abs(ring - m)))
+        if spread > cfg.k_structure * sd_pix and not spot.saturated:
+            return Reject.LOCAL_CHANGE
+        if len(self._history) == self._history.maxlen and not spot.saturated:
+            # The screen around a laser spot holds still: projected content that has
+            # appeared and stays is fine, but around a person's reflective badge or
+            # a fold of their clothing the picture moves.
+            then, g_then, _ = self._history[0]
+            # a ring beyond the largest spot's wings (only the new spot's own light
+            # differs there otherwise)
+            m_in = max(r_in, 2.5 * hi) + 1.0
+            sel = (dist >= m_in) & (dist <= m_in + 3.0)
+            was = then[y0:y1, x0:x1][sel].astype(np.float32) * np.float32(gain / g_then)
+            diff = img[y0:y1, x0:x1][sel].astype(np.float32) - was
+            md = float(np.median(diff))
+            sd_diff = 1.4826 * float(np.median(np.abs(diff - md)))
+            # on changed surroundings (the local level far from the learned screen)
+            # only content that holds really still may carry a spot
+            own = spot.flux / float(cfg.local_px * cfg.local_px)  # the spot's own light in the local level
+            changed = abs(float(level[yi, xi]) - own) > cfg.k_change * float(np.sqrt(self._bg.var[yi, xi]))
+            k = cfg.k_moving_changed if changed else cfg.k_moving
+            if max(abs(md), sd_diff) > k * 1.41 * sd_pix:
+                return Reject.LOCAL_CHANGE
+        if not spot.is_streak:
+            # brightest pixel against the mean of its 3x3: 1.2-1.7 for a PSF of sigma
+            # 1.1-1.8 px, 9 for one hot pixel (1.4-2.6 once MJPG has smeared it)
+            py, px = np.unravel_index(int(np.argmax(np.where(core, patch, -np.inf))), patch.shape)
+            nb = patch[max(0, py - 1): py + 2, max(0, px - 1): px + 2]
+            # (by more than the noise could make it: with white sensor noise a dim
+            # dot's brightest pixel scatters well above its 3x3 mean)
+            # (unsmeared, with white noise, one hot pixel stands out more: ratio x k_scale)
+            if patch[py, px] - m - cfg.speck_ratio * self.k_scale * (float(nb.mean()) - m) > 2.5 * sd_pix:
+                return Reject.SPECK
+        return ""
+
+    def _measure(self, img, gain, level, gx, gy, bw, bh, area, score, comp=None) -> Spot | None:
+        """Sub-pixel centroid (or streak start) from the raw image over a component."""
+        cfg = self.config
+        H, W = img.shape
+        pad = 3
+        xa, ya = max(0, gx - pad), max(0, gy - pad)
+        xb, yb = min(W, gx + bw + pad), min(H, gy + bh + pad)
+        raw = img[ya:yb, xa:xb].astype(np.float32)
+        # above the background and the local level (a spot on newly projected content)
+        w = raw - self._bg.mean[ya:yb, xa:xb] * np.float32(gain) - level[ya:yb, xa:xb]
+        # Weigh only the component's own pixels: noise around the spot would
+        # drag the centroid (measured: 0.22 px mean error at 6 sigma this way,
+        # 0.39 px with a 2-sigma cut over the bounding box).
+        keep = w > 0
+        if comp is not None:
+            m = np.zeros(w.shape, bool)
+            m[gy - ya: gy - ya + bh, gx - xa: gx - xa + bw] = comp
+            keep &= m
+        w[~keep] = 0.0
+        M = cv2.moments(w)  # one C pass: flux, centroid, second moments
+        flux = float(M["m00"])
+        if flux <= 0:
+            return None
+        cx = M["m10"] / flux + xa
+        cy = M["m01"] / flux + ya
+        peak = float(raw.max())
+        # Independent pixel noise through the weighted mean: var = sum sd_i^2 r_i^2 / (2 flux^2)
+        # per axis, x1.5 in sd because the noise also picks which pixels are in the
+        # component (factor measured on synthetic spots, tests/sensors/test_detection.py);
+        # 0.02 px floor. sd_raw ~ 3x the 3x3-filtered spread.
+        V = np.where(keep, self._bg.var[ya:yb, xa:xb], 0.0).astype(np.float32) * np.float32(9.0)
+        Mv = cv2.moments(V)
+        if Mv["m00"] > 0:
+            vx, vy = Mv["m10"] / Mv["m00"] + xa - cx, Mv["m01"] / Mv["m00"] + ya - cy
+            r2 = Mv["mu20"] + Mv["mu02"] + Mv["m00"] * (vx * vx + vy * vy)
+        else:
+            r2 = 0.0
+        var_c = 2.25 * r2 / (2 * flux * flux)
+        spot = Spot(
+            x=cx, y=cy, peak=peak, area=area, sigma_score=score, bbox=(gx, gy, bw, bh), flux=flux,
+            centroid=(cx, cy), saturated=peak >= 254.5, position_sd_px=float(np.hypot(np.sqrt(var_c), 0.02)),
+        )
+        # Elongation from the weighted second moments.
+        cxx, cyy, cxy = M["mu20"] / flux, M["mu02"] / flux, M["mu11"] / flux
+        tr, det = cxx + cyy, cxx * cyy - cxy * cxy
+        disc = np.sqrt(max(tr * tr / 4 - det, 0.0))
+        lmax, lmin = tr / 2 + disc, max(tr / 2 - disc, 1e-6)
+        length = np.sqrt(12.0 * lmax)  # a uniform segment of length L has variance L^2/12
+        if abs(cxy) > 1e-9:
+            ax_, ay_ = cxy, lmax - cxx
+        else:
+            ax_, ay_ = (1.0, 0.0) if cxx >= cyy else (0.0, 1.0)
+        nrm = float(np.hypot(ax_, ay_))
+        axis = np.array([ax_ / nrm, ay_ / nrm])
+        # A dot smeared over L px: variance along = PSF^2 + L^2/12, across = PSF^2.
+        spot.motion_px = float(np.sqrt(12.0 * max(lmax - lmin, 0.0)))
+        spot.axis = (float(axis[0]), float(axis[1]))
+        spot.width_px = float(np.sqrt(lmin))
+        if length >= cfg.streak_min_length_px and np.sqrt(lmax / lmin) >= cfg.streak_min_elongation:
+            ends = _streak_ends(w, xa, ya, (cx, cy), axis, length)
+            if ends is not None:
+                (sx, sy), (ex, ey), L, contrast = ends
+                spot.ambiguous = contrast < self.config.streak_end_contrast
+                spot.x, spot.y = sx, sy
+                spot.other_end = (ex, ey)
+                spot.is_streak = True
+                spot.length_px = L
+        return spot
+
+
+def _streak_ends(w, xa, ya, centre, axis, length):
+    """The streak's two ends along ``axis``, brighter-first, located at half of
+    each end's plateau level on the profile along the streak."""
+    from scipy.ndimage import map_coordinates
+
+    cx, cy = centre
+    normal = np.array([-axis[1], axis[0]])
+    half = length / 2 + 6.0
+    s = np.arange(-half, half + 1e-9, 0.25)
+    offs = np.arange(-2.0, 2.01, 1.0)
+    px = cx + s[:, None] * axis[0] + offs[None, :] * normal[0] - xa
+    py = cy + s[:, None] * axis[1] + offs[None, :] * normal[1] - ya
+    prof = map_coordinates(w, [py.ravel(), px.ravel()], order=1, mode="constant", cval=0.0).reshape(px.shape).sum(axis=1)
+    if prof.max() <= 0:
+        return None
+    on = np.nonzero(prof > 0.25 * prof.max())[0]
+    i0, i1 = on[0], on[-1]
+    span = i1 - i0
+    if span < 8:
+        return None
+    q = max(span // 4, 2)
+    lvl0 = prof[i0: i0 + q].max()
+    lvl1 = prof[i1 - q + 1: i1 + 1].max()
+
+    def crossing(i_edge, step, level):
+        # walk inward from the outer edge to where the profile reaches level/2
+        target = level / 2
+        j = i_edge
+        while 0 <= j - step < len(prof) and prof[j] > target:
+            j -= step
+        while 0 <= j < len(prof) and prof[j] < target:
+            j += step
+        k = j - step
+        if not (0 <= k < len(prof)) or prof[j] == prof[k]:
+            return s[j]
+        return s[k] + (s[j] - s[k]) * (target - prof[k]) / (prof[j] - prof[k])
+
+    s0 = crossing(i0, 1, lvl0)
+    s1 = crossing(i1, -1, lvl1)
+    p0 = (cx + s0 * axis[0], cy + s0 * axis[1])
+    p1 = (cx + s1 * axis[0], cy + s1 * axis[1])
+    # Brightest end first: sum over the first quarter of each end.
+    b0 = prof[i0: i0 + q].sum()
+    b1 = prof[i1 - q + 1: i1 + 1].sum()
+    L = float(abs(s1 - s0))
+    contrast = float(max(b0, b1) / max(min(b0, b1), 1e-9))
+    return (p0, p1, L, contrast) if b0 >= b1 else (p1, p0, L, contrast)
