@@ -106,7 +106,8 @@ def bench_false_hits(minutes: float, fps: float) -> None:
 
 
 def bench_room(seeds, conditions) -> None:
-    from sensors.synthetic_room import RoomVideo, score
+    from sensors.pulse_scoring import score
+    from sensors.synthetic_room import RoomVideo
 
     for cond in conditions:
         for seed in seeds:

@@ -2,7 +2,7 @@
 
 Each condition has >= 195 true pulses (a few planned ones find no free place);
 a hit matches a pulse one-to-one within +-1 frame of its onset and 4 px
-(``sensors.synthetic_room.score``). Seeds 1-9 are the tests'; other seeds are
+(``sensors.pulse_scoring.score``). Seeds 1-9 are the tests'; other seeds are
 held out (benchmarks/bench_detection.py --room-seeds measures them).
 """
 
@@ -17,7 +17,8 @@ import pytest
 from sensors.detection import DetectorConfig, Reject, SpotDetector
 from sensors.frames import Frame
 from sensors.pipeline import LaserPipeline
-from sensors.synthetic_room import RoomConditions, RoomVideo, score
+from sensors.pulse_scoring import score
+from sensors.synthetic_room import RoomConditions, RoomVideo
 from sensors.synthetic_views import SpotScene, add_gaussian_spot, finish
 
 PRIME = 15
@@ -115,29 +116,30 @@ def bright_line(img, x0, x1, y, amplitude=40.0, sigma=1.3):
         add_gaussian_spot(img, float(x), float(y), amplitude * 0.5 / (np.sqrt(2 * np.pi) * sigma), sigma)
 
 
-def test_every_rejection_reason_is_triggered_by_its_own_case():
-    seen = set()
+def one_frame(draw, x, y):
+    """Reasons near (x, y) for one frame that ``draw`` changed after priming; it must give no hit."""
+    scene, det, i = primed()
+    img = scene.background(i)
+    draw(img)
+    d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
+    assert len(d) == 0
+    return reasons_near(d, x, y)
 
-    def one_frame(draw, x, y):
-        scene, det, i = primed()
-        img = scene.background(i)
-        draw(img)
-        d = det.process(Frame(finish(img, 2.0), i, None, 0, 1 / FPS))
-        assert len(d) == 0
-        return reasons_near(d, x, y)
 
-    def hot_pixel(img):
-        img[200, 300] += 60.0
+def hot_pixel(img):
+    img[200, 300] += 60.0
 
-    got = one_frame(hot_pixel, 300, 200)  # speck: one hot pixel
-    assert Reject.SPECK in got
-    seen |= got
-    # too_wide: a round blob of sigma 5 px (a fingertip, a reflection)
-    got = one_frame(lambda img: add_gaussian_spot(img, 320.0, 240.0, 60.0, 5.0), 320, 240)
-    assert Reject.TOO_WIDE in got
-    seen |= got
 
-    # weak: a dot at 3 sigma of the filtered noise gets through the low threshold only
+def case_speck():  # one hot pixel
+    return one_frame(hot_pixel, 300, 200)
+
+
+def case_too_wide():  # a round blob of sigma 5 px (a fingertip, a reflection)
+    return one_frame(lambda img: add_gaussian_spot(img, 320.0, 240.0, 60.0, 5.0), 320, 240)
+
+
+def case_weak():
+    """A dot at 3 sigma of the filtered noise gets through the low threshold only."""
     scene, det, i = primed()
     img = scene.background(i)
     add_gaussian_spot(img, 150.0, 150.0, 4.6, 1.3)
@@ -145,40 +147,44 @@ def test_every_rejection_reason_is_triggered_by_its_own_case():
     for k in range(8):  # noise decides which side of k_peak it lands; some frames reject it as weak
         d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
         found |= reasons_near(d, 150, 150)
-    assert Reject.WEAK in found
-    seen |= found
+    return found
 
-    # ring: a dot 3 px from a small bright object (a lit screw head, a glint): the ring around
-    # it is not flat screen, so it is not taken for a laser spot (measured: 30 of 30 noise seeds)
+
+def case_ring():
+    """A dot 3 px from a small bright object (a lit screw head, a glint): the ring around
+    it is not flat screen, so it is not taken for a laser spot (measured: 30 of 30 noise seeds)."""
     def dot_by_glint(img):
         add_gaussian_spot(img, 300.0, 200.0, 150.0, 1.3)
         img[196:204, 303:311] += 60.0
 
     got = one_frame(dot_by_glint, 300, 200)
     assert got == {Reject.RING}, got
-    seen |= got
+    return got
 
-    # too_large: a thin bright line 130 px long (a lit edge, a cable): longer than any spot or streak
+
+def case_too_large():  # a thin bright line 130 px long (a lit edge, a cable): longer than any spot or streak
     got = one_frame(lambda img: bright_line(img, 200, 330, 240), 265, 240)
     assert got == {Reject.TOO_LARGE}, got
-    seen |= got
+    return got
 
-    # beside_large: a laser-like dot 10 px from that line, its own component but next to a large one
+
+def case_beside_large():  # a laser-like dot 10 px from that line, its own component but next to a large one
     def dot_beside_line(img):
         bright_line(img, 200, 330, 240)
         add_gaussian_spot(img, 265.0, 250.0, 60.0, 1.3)
 
     got = one_frame(dot_beside_line, 265, 250)
     assert got == {Reject.BESIDE_LARGE}, got
-    seen |= got
+    return got
 
-    # local_change: a laser-like dot on a surface that moves (a badge on a walking person)
-    scene, det, i = primed()
-    rng = np.random.default_rng(0)
-    texture = rng.normal(0, 12.0, (40, 40)).astype(np.float32)
+
+def case_local_change():
+    """A laser-like dot on a surface that moves (a badge on a walking person)."""
     import cv2
 
-    texture = cv2.GaussianBlur(texture, (0, 0), 2.0) * 3.0
+    scene, det, i = primed()
+    rng = np.random.default_rng(0)
+    texture = cv2.GaussianBlur(rng.normal(0, 12.0, (40, 40)).astype(np.float32), (0, 0), 2.0) * 3.0
     got = set()
     for k in range(6):
         img = scene.background(i + k)
@@ -189,35 +195,54 @@ def test_every_rejection_reason_is_triggered_by_its_own_case():
         if k >= 4:
             assert len(d) == 0
             got |= reasons_near(d, x0 + 20, 240)
-    assert Reject.LOCAL_CHANGE in got
-    seen |= got
+    return got
 
-    # static: a dot already there in the last two exposures, where it was no spot (the light
-    # jumped then, so that frame and the next, settling, were suppressed): part of the picture
+
+def case_static():
+    """A dot already there in the last two exposures, where it was no spot (the light jumped
+    then, so that frame and the next, settling, were suppressed): part of the picture ..."""
     scene, det, i = primed(guard_frames=1)
-    for k, light in enumerate((1.3, 1.3, 1.3)):
-        img = scene.background(i + k) * light
+    for k in range(3):
+        img = scene.background(i + k) * 1.3
         add_gaussian_spot(img, 400.0, 300.0, 60.0, 1.3)
         d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
         assert len(d) == 0
-    assert d.status == "ok" and reasons_near(d, 400, 300) == {Reject.STATIC}, (d.status, d.rejected)
-    seen |= reasons_near(d, 400, 300)
+    got = reasons_near(d, 400, 300)
+    assert d.status == "ok" and got == {Reject.STATIC}, (d.status, d.rejected)
     # ... while a dot that has just come on is an onset, and the next frame continues it
     for k in (3, 4):
         img = scene.background(i + k) * 1.3
         add_gaussian_spot(img, 200.0, 300.0, 60.0, 1.3)
         d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
         assert [(round(s.x), round(s.y)) for s in d] == [(200, 300)]
+    return got
 
-    # outside_mask: a dot centred just outside the projection's edge (its wing reaches inside)
+
+def case_outside_mask():
+    """A dot centred just outside the projection's edge (its wing reaches inside)."""
     mask = np.zeros((480, 640), np.uint8)
     mask[100:400, 100:540] = 255
     scene = SpotScene(noise_sd=2.0, seed=2)
     det = SpotDetector(mask=mask)
     det.prime([scene.frame(j) for j in range(PRIME)])
     d = det.process(Frame(scene.frame(PRIME, [(98.6, 250.0, 60.0, 1.3)]), PRIME, None, 0, 1 / FPS))
-    assert len(d) == 0 and Reject.OUTSIDE_MASK in reasons_near(d, 98.6, 250)
-    seen |= reasons_near(d, 98.6, 250)
-
-    assert seen >= set(Reject.ALL), set(Reject.ALL) - seen
+    assert len(d) == 0
     assert all(isinstance(c.t_ns, int) and c.frame_index == PRIME for c in d.rejected)
+    return reasons_near(d, 98.6, 250)
+
+
+REJECTION_CASES = {
+    Reject.SPECK: case_speck, Reject.TOO_WIDE: case_too_wide, Reject.WEAK: case_weak, Reject.RING: case_ring,
+    Reject.TOO_LARGE: case_too_large, Reject.BESIDE_LARGE: case_beside_large,
+    Reject.LOCAL_CHANGE: case_local_change, Reject.STATIC: case_static, Reject.OUTSIDE_MASK: case_outside_mask,
+}
+
+
+@pytest.mark.parametrize("reason", sorted(REJECTION_CASES))
+def test_each_rejection_reason_is_triggered_by_its_own_case(reason):
+    got = REJECTION_CASES[reason]()
+    assert reason in got, got
+
+
+def test_every_rejection_reason_has_a_case():
+    assert set(REJECTION_CASES) >= set(Reject.ALL), set(Reject.ALL) - set(REJECTION_CASES)
