@@ -104,8 +104,8 @@ def deathstar_model(data: SessionData, session: str, trial_index: int, t: np.nda
     given = {name: float(row[f"params_target_params_{name}"]) for name in dynamics.StarParams.names()
              if pd.notna(row.get(f"params_target_params_{name}", np.nan))}
     params = dynamics.StarParams.from_mapping(given)
-    star0 = np.radians(float(row.get("params_target_params_initial_star_deg", 0.0) or 0.0))
-    hinge0 = np.radians(float(row.get("params_target_params_initial_hinge_deg", 0.0) or 0.0))
+    x0 = dynamics.start_state(float(row.get("params_target_params_initial_star_deg", 0.0) or 0.0),
+                              float(row.get("params_target_params_initial_hinge_deg", 0.0) or 0.0))
     shots = _trial_rows(shot_table(data), session, trial_index)
     hits = [(float(s.t_trial), int(s.plate)) for s in shots.itertuples() if s.hit and np.isfinite(s.plate)]
     if departures is None:
@@ -113,7 +113,6 @@ def deathstar_model(data: SessionData, session: str, trial_index: int, t: np.nda
         departures = np.maximum(dynamics.departure_times(hits, float(params.shot_to_departure_s), first_at_zero=False), 0.0)
     departures = np.asarray(departures, float)
     schedule = dynamics.PlateSchedule(departures[None, :], np.array([float(params.departure_time)]))
-    x0 = np.array([star0, 0.0, np.pi / 2 + hinge0, 0.0])
     return dynamics.simulate(np.asarray(t, float), schedule, params, x0=x0)[0]
 
 

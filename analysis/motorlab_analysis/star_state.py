@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from deathstar.dynamics import start_state  # the target's own start-pose convention
+
 from .loader import STATE, SessionData
 from .summary import shot_table, trial_summary
 
@@ -29,8 +31,8 @@ def _held_pose(trial: pd.Series, rows: pd.DataFrame) -> tuple[float, float]:
     else (older logs) its first logged state."""
     hinge, star = trial.get("param_initial_hinge_deg"), trial.get("param_initial_star_deg")
     if pd.notna(hinge) or pd.notna(star):
-        return (np.radians(float(star)) if pd.notna(star) else 0.0,
-                np.pi / 2 + (np.radians(float(hinge)) if pd.notna(hinge) else 0.0))
+        x0 = start_state(float(star) if pd.notna(star) else 0.0, float(hinge) if pd.notna(hinge) else 0.0)
+        return float(x0[0]), float(x0[2])
     if rows.empty:
         return np.nan, np.nan
     return float(rows["theta1"].iloc[0]), float(rows["theta2"].iloc[0])

@@ -22,6 +22,7 @@ from .eom import (
     generalised_forces,
     plate_phases,
     positions,
+    start_state,
 )
 from .integrate import simulate, simulate_events
 from .params import PARAM_VECTOR, TABLE1, StarParams, param_vector
@@ -32,5 +33,5 @@ __all__ = [
     "ALPHA", "COULOMB_EPS", "DEFAULT_DT", "DEFAULT_INTEGRATOR", "Diverged", "HAVE_NUMBA", "INTEGRATORS",
     "METHOD_CODES", "N_PLATES", "PARAM_VECTOR", "PlateSchedule", "REST_STATE", "StarParams", "TABLE1",
     "accelerations", "departure_times", "derivative", "energy", "generalised_forces", "param_vector",
-    "plate_phases", "positions", "simulate", "simulate_events", "substep",
+    "plate_phases", "positions", "simulate", "simulate_events", "start_state", "substep",
 ]

@@ -67,6 +67,12 @@ N_PLATES = 5
 COULOMB_EPS = 0.01  # rad/s, fixed by docs/spec/measured-data.md
 REST_STATE = np.array([0.0, 0.0, math.pi / 2.0, 0.0])  # [th1, th1', th2, th2']: star below the hinge, plate 1 up
 
+
+def start_state(star_deg: float = 0.0, hinge_deg: float = 0.0) -> np.ndarray:
+    """The state a trial starts from: at rest, the star turned ``star_deg`` and the hinge
+    raised ``hinge_deg`` from hanging (the target's ``initial_star_deg``/``initial_hinge_deg``)."""
+    return np.array([math.radians(star_deg), 0.0, math.pi / 2.0 + math.radians(hinge_deg), 0.0])
+
 # cos/sin of each arm's offset (i-1) alpha: the plate sums then need only the
 # trigonometry of theta1 and theta1 - theta2, not one cos/sin per plate.
 ARM_COS = np.cos(ALPHA * np.arange(N_PLATES))

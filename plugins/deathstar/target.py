@@ -139,7 +139,7 @@ class DeathStarTarget(Target):
         self.p = resolve_params(params)
         self.seed = int(seed)
         self.star_params = dynamics.StarParams(**{k: float(self.p[k]) for k in _PHYSICS})
-        x0 = np.array([math.radians(self.p["initial_star_deg"]), 0.0, math.pi / 2 + math.radians(self.p["initial_hinge_deg"]), 0.0])
+        x0 = dynamics.start_state(self.p["initial_star_deg"], self.p["initial_hinge_deg"])
         dt = float(self.p["dt_s"]) or None
         self.live = LiveStar(self.star_params, x0=x0, method=self.p["integrator"], dt=dt, history_s=float(self.p["history_s"]))
         self.hit_times: dict[int, float] = {}

@@ -13,7 +13,6 @@ must not import each other.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -74,7 +73,7 @@ def scenario(target_params: dict[str, Any] | None = None, rig_settings: dict[str
         star = load(extension).apply(star).star
     method = str(p["integrator"])
     dt = float(p["dt_s"]) or dynamics.DEFAULT_DT[method]
-    x0 = (math.radians(p["initial_star_deg"]), 0.0, math.pi / 2 + math.radians(p["initial_hinge_deg"]), 0.0)
+    x0 = tuple(dynamics.start_state(p["initial_star_deg"], p["initial_hinge_deg"]))
     pw, ph = projector_size
     # The gun is where the last shot left it: on the activator, or at rest when plate 4 starts the trial.
     aim = (float(p["activator_x_px"]), float(p["activator_y_px"])) if p["activator"] else (pw / 2, ph * 0.85)
