@@ -18,13 +18,11 @@ exactly the same code.
 
 from __future__ import annotations
 
-import collections
-import threading
 from typing import Any, Callable
 
 import numpy as np
 
-from motorlab.api import Param, SensorEvent, Shape
+from motorlab.api import EventBuffer, Param, SensorEvent, Shape
 
 from .camera_model import CameraConfig
 from ..audit import AuditTrail
@@ -141,8 +139,7 @@ class RigSession:
         self.shooter = SyntheticShooter(self.shooter_config, self._seed("idle", 0), rest_aim=(pw / 2, ph * 0.85))
         self.camera = CameraRig(self.camera_config, self.view, self._seed("camera", 0), t_start_ns / NS, self.latency_s,
                                 calibration=earlier.camera.calibration if earlier else None, refine=bool(s["refine_hits"]))
-        self._events: collections.deque[SensorEvent] = collections.deque()
-        self._lock = threading.Lock()
+        self._events = EventBuffer()
         self.audit = AuditTrail(self.emit) if s["audit"] else None
         self._t0_ns: int | None = None  # motion start of the current trial
         self._trial_index: int | None = None
@@ -269,14 +266,10 @@ class RigSession:
 
     # -- events --------------------------------------------------------------
     def emit(self, ev: SensorEvent) -> None:
-        with self._lock:
-            self._events.append(ev)
+        self._events.push(ev)
 
     def drain(self) -> list[SensorEvent]:
-        with self._lock:
-            out = list(self._events)
-            self._events.clear()
-        return out
+        return self._events.drain()
 
     def describe(self) -> dict[str, Any]:
         """What the rig is simulating, for the log (a 'status' event at start)."""
