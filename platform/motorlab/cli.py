@@ -2,7 +2,8 @@
 
 Subcommands are found through the ``motorlab.commands`` entry-point group;
 each entry point is a ``register(subparsers)`` function that adds its parser
-and sets ``func`` (returning an exit code). Exit codes (docs/spec/cli.md):
+and sets ``func`` (returning an exit code): for the commands shipped here,
+the ``register`` of a declared :class:`motorlab.command_spec.Command`. Exit codes (docs/spec/cli.md):
 0 success, 2 bad input (one paragraph on stderr, no traceback), 1 otherwise.
 """
 

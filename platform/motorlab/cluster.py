@@ -20,14 +20,15 @@ import logging
 import os
 from typing import Any, Callable, Iterator, Sequence
 
+from .command_spec import Arg, OneOf
 from .errors import BadInput
 
 
-def add_arguments(parser) -> None:
-    """``--workers N | --scheduler ADDR`` on a command's parser."""
-    g = parser.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, metavar="N", help="run on a local Dask cluster of N worker processes")
-    g.add_argument("--scheduler", metavar="ADDR", help="run on an existing Dask cluster (scheduler address, e.g. tcp://host:8786)")
+# ``--workers N | --scheduler ADDR``, in the arguments of a command that maps work here.
+OPTIONS = OneOf(
+    Arg("--workers", type=int, metavar="N", help="run on a local Dask cluster of N worker processes"),
+    Arg("--scheduler", metavar="ADDR", help="run on an existing Dask cluster (scheduler address, e.g. tcp://host:8786)"),
+)
 
 
 @contextlib.contextmanager

@@ -4,27 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from motorlab.command_spec import Arg, Command
 from motorlab.errors import BadInput
-
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "diagnose",
-        help="name the cause of model/data mismatch in a measured dataset, fit it, report the held-out gain",
-        description="Compare the baseline Death Star model with measured trials, choose among the installed "
-        "model extensions by held-out RMS, fit the chosen one and report the gain (docs/spec/measured-data.md).",
-    )
-    p.add_argument("dataset", metavar="DATASET_DIR", help="folder with dataset.yaml and the trial CSV files")
-    p.add_argument("--json", metavar="REPORT.json", help="write the JSON report here")
-    p.add_argument("--plot", metavar="FIG.png", help="write a figure of model vs data for a held-out trial")
-    p.add_argument("--extension-out", metavar="EXT.json", dest="extension_out",
-                   help="write the final model (named, compound or discovered, with fitted values) as a model-extension file "
-                   "that `platform simulate --extension` and `platform replay --extension` accept")
-    p.add_argument("--no-discovery", action="store_true", dest="no_discovery",
-                   help="do not search the term library when no named cause reaches the noise floor")
-    p.add_argument("--extensions", metavar="NAMES", help="comma-separated model extensions to consider (default: all installed)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar or summary (the JSON report is still written)")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:
@@ -75,3 +56,25 @@ def run(args) -> int:
         if args.extension_out:
             out.print(f"model extension: {args.extension_out} (simulate it: platform simulate EVENTS.csv -o OUT.csv --extension {args.extension_out})")
     return 0
+
+
+COMMAND = Command(
+    "diagnose",
+    help="name the cause of model/data mismatch in a measured dataset, fit it, report the held-out gain",
+    description="Compare the baseline Death Star model with measured trials, choose among the installed "
+        "model extensions by held-out RMS, fit the chosen one and report the gain (docs/spec/measured-data.md).",
+    run=run,
+    args=(
+        Arg("dataset", metavar="DATASET_DIR", help="folder with dataset.yaml and the trial CSV files"),
+        Arg("--json", metavar="REPORT.json", help="write the JSON report here"),
+        Arg("--plot", metavar="FIG.png", help="write a figure of model vs data for a held-out trial"),
+        Arg("--extension-out", metavar="EXT.json", dest="extension_out",
+            help="write the final model (named, compound or discovered, with fitted values) as a model-extension file "
+            "that `platform simulate --extension` and `platform replay --extension` accept"),
+        Arg("--no-discovery", action="store_true", dest="no_discovery",
+            help="do not search the term library when no named cause reaches the noise floor"),
+        Arg("--extensions", metavar="NAMES", help="comma-separated model extensions to consider (default: all installed)"),
+        Arg("--quiet", action="store_true", help="no progress bar or summary (the JSON report is still written)"),
+    ),
+)
+register = COMMAND.register

@@ -2,18 +2,7 @@
 
 from __future__ import annotations
 
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "export",
-        help="session logs to a Parquet dataset partitioned by study/participant/session (DuckDB, dask, pandas)",
-        description="Writes DIR/<table>/study=<study>/participant=<id>/session=<n>/part-<k>.parquet for the tables "
-        "trials, hits, target_state and frames. Exporting a log again replaces its own file only. "
-        "Queries: docs/export.md.",
-    )
-    p.add_argument("logs", nargs="+", metavar="LOG.mcap", help="session log(s) or directories holding them")
-    p.add_argument("-o", "--out", required=True, metavar="DIR", help="dataset directory (created if missing)")
-    p.set_defaults(func=run)
+from motorlab.command_spec import Arg, Command
 
 
 def run(args) -> int:
@@ -37,3 +26,18 @@ def run(args) -> int:
     exported = export_dataset(args.logs, out, progress=progress)
     print(f"exported {len(exported)} logs to {out}/{{trials,hits,target_state,frames}}/")
     return 0
+
+
+COMMAND = Command(
+    "export",
+    help="session logs to a Parquet dataset partitioned by study/participant/session (DuckDB, dask, pandas)",
+    description="Writes DIR/<table>/study=<study>/participant=<id>/session=<n>/part-<k>.parquet for the tables "
+        "trials, hits, target_state and frames. Exporting a log again replaces its own file only. "
+        "Queries: docs/export.md.",
+    run=run,
+    args=(
+        Arg("logs", nargs="+", metavar="LOG.mcap", help="session log(s) or directories holding them"),
+        Arg("-o", "--out", required=True, metavar="DIR", help="dataset directory (created if missing)"),
+    ),
+)
+register = COMMAND.register

@@ -5,27 +5,8 @@ from __future__ import annotations
 import contextlib
 import sys
 
+from motorlab.command_spec import Arg, Command
 from motorlab.errors import BadInput
-
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "replay",
-        help="re-simulate every trial of a session log and check it against the logged target state",
-        description="Re-runs every trial through its target plugin from what the log holds (resolved parameters, "
-        "seed, frame times, the hits that counted; departures by the target's own rule) and compares every "
-        "number of every logged target state. Exit 0 when every trial reproduces within the tolerance, 1 when "
-        "one does not (naming the trial and its first diverging frame).",
-    )
-    p.add_argument("log", metavar="LOG.mcap", help="a session log written by `platform run`")
-    p.add_argument("-o", "--out", metavar="OUT.mp4", help="also render the session as the participant saw it (hits and aim drawn)")
-    p.add_argument("--tolerance", type=float, default=None, metavar="RAD",
-                   help="largest allowed difference (default 1e-9, the contract's)")
-    p.add_argument("--extension", metavar="EXT.json", help="run the corrected model of this model-extension file "
-                   "(from `platform diagnose --extension-out`) on the same hits and report how far it departs from what was shown")
-    p.add_argument("--plot", metavar="FIG.png", help="with --extension: theta1 and theta2 as shown and as corrected, per trial")
-    p.add_argument("--quiet", action="store_true", help="no progress display")
-    p.set_defaults(func=run)
 
 
 def _line(r) -> str:
@@ -108,3 +89,25 @@ def run(args) -> int:
         return 1
     print(f"all {len(result.trials)} trials reproduce within {tol:g}")
     return 0
+
+
+COMMAND = Command(
+    "replay",
+    help="re-simulate every trial of a session log and check it against the logged target state",
+    description="Re-runs every trial through its target plugin from what the log holds (resolved parameters, "
+        "seed, frame times, the hits that counted; departures by the target's own rule) and compares every "
+        "number of every logged target state. Exit 0 when every trial reproduces within the tolerance, 1 when "
+        "one does not (naming the trial and its first diverging frame).",
+    run=run,
+    args=(
+        Arg("log", metavar="LOG.mcap", help="a session log written by `platform run`"),
+        Arg("-o", "--out", metavar="OUT.mp4", help="also render the session as the participant saw it (hits and aim drawn)"),
+        Arg("--tolerance", type=float, default=None, metavar="RAD",
+            help="largest allowed difference (default 1e-9, the contract's)"),
+        Arg("--extension", metavar="EXT.json", help="run the corrected model of this model-extension file "
+            "(from `platform diagnose --extension-out`) on the same hits and report how far it departs from what was shown"),
+        Arg("--plot", metavar="FIG.png", help="with --extension: theta1 and theta2 as shown and as corrected, per trial"),
+        Arg("--quiet", action="store_true", help="no progress display"),
+    ),
+)
+register = COMMAND.register

@@ -5,39 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from motorlab import cluster
+from motorlab.command_spec import Arg, Command
 from motorlab.errors import BadInput
 
 DEFAULT_SHOOTERS = 2000
 MAX_SHOOTERS = 10_000_000
-
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "strategy",
-        help="Monte-Carlo every engagement order and adaptive policy for a shooter model; ranked table and figures",
-        description="For the protocol's Death Star and simulated-rig shooter (defaults without a protocol), simulate "
-        "N shooters per policy (plate 4 first, then each of the 24 orders of the other plates; highest_first, "
-        "slowest_first, nearest_next) and rank the policies by mean completion time (motion start to the last "
-        "plate's departure). Time-outs and spin-overs are censored and reported as rates. The same seed gives the "
-        "same table in-process or on Dask.",
-    )
-    p.add_argument("protocol", nargs="?", metavar="PROTOCOL.yaml", help="take the target parameters and shooter from this protocol")
-    p.add_argument("-o", "--out", required=True, metavar="TABLE.csv", help="the ranked table (.csv, or .parquet)")
-    p.add_argument("--shooters", type=int, default=DEFAULT_SHOOTERS, metavar="N",
-                   help=f"trials per policy, each a fresh draw of the shooter's variability (default {DEFAULT_SHOOTERS})")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
-    p.add_argument("--condition", metavar="NAME", help="apply this protocol condition's target parameters")
-    p.add_argument("--extension", metavar="EXT.json", help="correct the target's physics with this model-extension file "
-                   "(from `platform diagnose --extension-out`)")
-    p.add_argument("--shooter-logs", nargs="+", metavar="LOG.mcap", help="fit the shooter's timing (reaction, decision "
-                   "between shots) and aiming (scatter, lapses) to the shots in these session logs (or folders of them); "
-                   "its other parameters stay the protocol's")
-    p.add_argument("--policies", metavar="LIST", help="only these policies, separated by ';' (e.g. '4,1,5,2,3;highest_first')")
-    p.add_argument("--figures", metavar="DIR", help="write the figures here (default: beside the table)")
-    p.add_argument("--no-figures", action="store_true", help="write no figures")
-    p.add_argument("--quiet", action="store_true", help="no progress display or terminal table")
-    cluster.add_arguments(p)
-    p.set_defaults(func=run)
 
 
 def _runner(client, threads):
@@ -147,3 +119,34 @@ def run(args) -> int:
         Console().print(_terminal_table(df, f"{args.shooters} shooters per policy, seed {args.seed}"))
     print("wrote " + ", ".join(written))
     return 0
+
+
+COMMAND = Command(
+    "strategy",
+    help="Monte-Carlo every engagement order and adaptive policy for a shooter model; ranked table and figures",
+    description="For the protocol's Death Star and simulated-rig shooter (defaults without a protocol), simulate "
+        "N shooters per policy (plate 4 first, then each of the 24 orders of the other plates; highest_first, "
+        "slowest_first, nearest_next) and rank the policies by mean completion time (motion start to the last "
+        "plate's departure). Time-outs and spin-overs are censored and reported as rates. The same seed gives the "
+        "same table in-process or on Dask.",
+    run=run,
+    args=(
+        Arg("protocol", nargs="?", metavar="PROTOCOL.yaml", help="take the target parameters and shooter from this protocol"),
+        Arg("-o", "--out", required=True, metavar="TABLE.csv", help="the ranked table (.csv, or .parquet)"),
+        Arg("--shooters", type=int, default=DEFAULT_SHOOTERS, metavar="N",
+            help=f"trials per policy, each a fresh draw of the shooter's variability (default {DEFAULT_SHOOTERS})"),
+        Arg("--seed", type=int, default=0, metavar="S", help="random seed (default 0)"),
+        Arg("--condition", metavar="NAME", help="apply this protocol condition's target parameters"),
+        Arg("--extension", metavar="EXT.json", help="correct the target's physics with this model-extension file "
+            "(from `platform diagnose --extension-out`)"),
+        Arg("--shooter-logs", nargs="+", metavar="LOG.mcap", help="fit the shooter's timing (reaction, decision "
+            "between shots) and aiming (scatter, lapses) to the shots in these session logs (or folders of them); "
+            "its other parameters stay the protocol's"),
+        Arg("--policies", metavar="LIST", help="only these policies, separated by ';' (e.g. '4,1,5,2,3;highest_first')"),
+        Arg("--figures", metavar="DIR", help="write the figures here (default: beside the table)"),
+        Arg("--no-figures", action="store_true", help="write no figures"),
+        Arg("--quiet", action="store_true", help="no progress display or terminal table"),
+        cluster.OPTIONS,
+    ),
+)
+register = COMMAND.register

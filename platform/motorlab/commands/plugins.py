@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
+from ..command_spec import Command
 from ..registry import available
-
-
-def register(sub) -> None:
-    p = sub.add_parser("plugins", help="list installed plugins and their distributions")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:
@@ -22,3 +18,11 @@ def run(args) -> int:
     for r in [("KIND", "NAME", "DISTRIBUTION", "OBJECT")] + rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
     return 0
+
+
+COMMAND = Command(
+    "plugins",
+    help="list installed plugins and their distributions",
+    run=run,
+)
+register = COMMAND.register

@@ -2,21 +2,8 @@
 
 from __future__ import annotations
 
+from ..command_spec import Arg, Command
 from ..cliargs import output_file
-
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "recover",
-        help="rewrite a torn session log (no footer, torn last chunk) into a valid MCAP file",
-        description="Keeps every complete record (schemas, channels, messages, metadata, attachments) "
-        "of LOG.mcap and writes them as a valid, indexed MCAP file OUT.mcap. The input is never modified. "
-        "A torn end (the writer was killed) is not an error: exit 0. A complete chunk whose CRC does not match, "
-        "or a JSON message that does not decode, is corruption: it is left out, counted by topic, and the exit status is 1.",
-    )
-    p.add_argument("log", metavar="LOG.mcap", help="the (possibly torn) session log")
-    p.add_argument("-o", "--output", metavar="OUT.mcap", required=True, help="where to write the recovered log")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:
@@ -45,3 +32,19 @@ def _print_counts(per_topic: dict[str, int]) -> None:
     width = max((len(t) for t in per_topic), default=5)
     for topic, n in per_topic.items():
         print(f"  {topic.ljust(width)}  {n}")
+
+
+COMMAND = Command(
+    "recover",
+    help="rewrite a torn session log (no footer, torn last chunk) into a valid MCAP file",
+    description="Keeps every complete record (schemas, channels, messages, metadata, attachments) "
+        "of LOG.mcap and writes them as a valid, indexed MCAP file OUT.mcap. The input is never modified. "
+        "A torn end (the writer was killed) is not an error: exit 0. A complete chunk whose CRC does not match, "
+        "or a JSON message that does not decode, is corruption: it is left out, counted by topic, and the exit status is 1.",
+    run=run,
+    args=(
+        Arg("log", metavar="LOG.mcap", help="the (possibly torn) session log"),
+        Arg("-o", "--output", metavar="OUT.mcap", required=True, help="where to write the recovered log"),
+    ),
+)
+register = COMMAND.register

@@ -8,26 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..command_spec import Arg, Command
 from ..cliargs import output_dir, read_json_file
 from ..errors import BadInput
-
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "run",
-        help="run a protocol: every participant (or one), one MCAP log per session",
-        description="Runs the protocol's sessions in real time and writes one crash-safe MCAP log per session. "
-        "With --resume, continues an interrupted session at its first unfinished trial (same order and seeds); "
-        "torn logs are repaired in place (the original kept as .torn) and the rest goes to <log>.partN.mcap.",
-    )
-    p.add_argument("protocol", metavar="PROTOCOL.yaml")
-    p.add_argument("--out", metavar="DIR", default=".", help="base folder for the protocol's output paths (default: current folder)")
-    p.add_argument("--participant", metavar="ID", help="run only this participant (default: all, in protocol order)")
-    p.add_argument("--resume", action="store_true", help="continue interrupted sessions instead of refusing to overwrite them")
-    p.add_argument("--session", type=int, default=1, metavar="N", help="session number for multi-session studies (default 1)")
-    p.add_argument("--headless", action="store_true", help="no window (SDL dummy video driver); implied when there is no display")
-    p.add_argument("--no-realtime", action="store_true", help="do not ask for real-time (SCHED_FIFO) priority for the frame loop")
-    p.set_defaults(func=run)
 
 
 def _calibration(protocol: Any) -> dict[str, Any] | None:
@@ -248,3 +231,23 @@ def run(args) -> int:
         _run_participant(args, protocol, pid, calibration, out, err)
     sys.stdout.flush()
     return 0
+
+
+COMMAND = Command(
+    "run",
+    help="run a protocol: every participant (or one), one MCAP log per session",
+    description="Runs the protocol's sessions in real time and writes one crash-safe MCAP log per session. "
+        "With --resume, continues an interrupted session at its first unfinished trial (same order and seeds); "
+        "torn logs are repaired in place (the original kept as .torn) and the rest goes to <log>.partN.mcap.",
+    run=run,
+    args=(
+        Arg("protocol", metavar="PROTOCOL.yaml"),
+        Arg("--out", metavar="DIR", default=".", help="base folder for the protocol's output paths (default: current folder)"),
+        Arg("--participant", metavar="ID", help="run only this participant (default: all, in protocol order)"),
+        Arg("--resume", action="store_true", help="continue interrupted sessions instead of refusing to overwrite them"),
+        Arg("--session", type=int, default=1, metavar="N", help="session number for multi-session studies (default 1)"),
+        Arg("--headless", action="store_true", help="no window (SDL dummy video driver); implied when there is no display"),
+        Arg("--no-realtime", action="store_true", help="do not ask for real-time (SCHED_FIFO) priority for the frame loop"),
+    ),
+)
+register = COMMAND.register

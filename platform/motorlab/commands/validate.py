@@ -9,15 +9,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "validate",
-        help="check a protocol file (schema, plugin names, parameter ranges, file references)",
-        description="Check a protocol without running it. Exit 0 and a summary, or exit 2 and every problem.",
-    )
-    p.add_argument("protocol", metavar="PROTOCOL.yaml", help="protocol file to check")
-    p.set_defaults(func=run)
+from ..command_spec import Arg, Command
 
 
 def _minutes(seconds: float) -> str:
@@ -57,3 +49,15 @@ def run(args) -> int:
     if warning:
         print(f"  warning       {warning}")
     return 0
+
+
+COMMAND = Command(
+    "validate",
+    help="check a protocol file (schema, plugin names, parameter ranges, file references)",
+    description="Check a protocol without running it. Exit 0 and a summary, or exit 2 and every problem.",
+    run=run,
+    args=(
+        Arg("protocol", metavar="PROTOCOL.yaml", help="protocol file to check"),
+    ),
+)
+register = COMMAND.register

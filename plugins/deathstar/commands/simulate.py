@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motorlab.command_spec import Arg, Command
 from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
@@ -30,27 +31,6 @@ DEFAULT_T_END = 5.0
 # Beyond these a typo (--fps 1e9, --dt 1e-12) would exhaust memory or run for hours.
 MAX_SAMPLES = 10_000_000
 MAX_STEPS = 1e8
-
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "simulate",
-        help="simulate one Death Star trial from shot times (baseline model)",
-        description="Simulate the baseline Death Star model (paper's Lagrangian, Eq. 3 damping) for the shots in "
-        "EVENTS.csv (columns t,plate) and write t,theta1,theta2.",
-    )
-    p.add_argument("events", metavar="EVENTS.csv", help="shots heard: columns t (s), plate (1..5)")
-    p.add_argument("-o", "--out", metavar="OUT.csv", required=True, help="output CSV with columns t,theta1,theta2")
-    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help=f"output sample rate in Hz (default {DEFAULT_FPS:g})")
-    p.add_argument("--t-end", type=float, default=DEFAULT_T_END, dest="t_end", help=f"last output time in s (default {DEFAULT_T_END:g})")
-    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a parameter (Table 1: " + ", ".join(dynamics.TABLE1) + "; also the extensions tau_c1, tau_c2, arm_mass, departure_time)")
-    p.add_argument("--integrator", default=dynamics.DEFAULT_INTEGRATOR,
-                   help=f"integration method: {', '.join(sorted(dynamics.INTEGRATORS))} (default {dynamics.DEFAULT_INTEGRATOR}; heun is the paper's Eq. 17)")
-    p.add_argument("--dt", type=float, default=None, help="integration step in s (default: rk4 1/240, heun 1/60)")
-    p.add_argument("--extension", metavar="EXT.json", help="simulate the corrected model of this model-extension file "
-                   "(from `platform diagnose --extension-out`), applied on top of the --param values")
-    p.set_defaults(func=run)
 
 
 def parse_params(items: list[str]) -> dynamics.StarParams:
@@ -115,3 +95,26 @@ def run(args: argparse.Namespace) -> int:
     model = f"; model: baseline + {correction.describe()}" if correction else ""
     print(f"wrote {out} ({len(t_out)} samples at {args.fps:g} Hz, {args.integrator}, dt = {dt:g} s{model})")
     return 0
+
+
+COMMAND = Command(
+    "simulate",
+    help="simulate one Death Star trial from shot times (baseline model)",
+    description="Simulate the baseline Death Star model (paper's Lagrangian, Eq. 3 damping) for the shots in "
+        "EVENTS.csv (columns t,plate) and write t,theta1,theta2.",
+    run=run,
+    args=(
+        Arg("events", metavar="EVENTS.csv", help="shots heard: columns t (s), plate (1..5)"),
+        Arg("-o", "--out", metavar="OUT.csv", required=True, help="output CSV with columns t,theta1,theta2"),
+        Arg("--fps", type=float, default=DEFAULT_FPS, help=f"output sample rate in Hz (default {DEFAULT_FPS:g})"),
+        Arg("--t-end", type=float, default=DEFAULT_T_END, dest="t_end", help=f"last output time in s (default {DEFAULT_T_END:g})"),
+        Arg("--param", action="append", default=[], metavar="NAME=VALUE",
+            help="override a parameter (Table 1: " + ", ".join(dynamics.TABLE1) + "; also the extensions tau_c1, tau_c2, arm_mass, departure_time)"),
+        Arg("--integrator", default=dynamics.DEFAULT_INTEGRATOR,
+            help=f"integration method: {', '.join(sorted(dynamics.INTEGRATORS))} (default {dynamics.DEFAULT_INTEGRATOR}; heun is the paper's Eq. 17)"),
+        Arg("--dt", type=float, default=None, help="integration step in s (default: rk4 1/240, heun 1/60)"),
+        Arg("--extension", metavar="EXT.json", help="simulate the corrected model of this model-extension file "
+            "(from `platform diagnose --extension-out`), applied on top of the --param values"),
+    ),
+)
+register = COMMAND.register

@@ -12,25 +12,11 @@ import math
 import numpy as np
 
 from motorlab import cluster
+from motorlab.command_spec import Arg, Command
 from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
 from .. import sweeps
-
-
-def register(sub) -> None:
-    p = sub.add_parser("simulate-sweep", help="Death Star batch studies of shot timing (paper Fig. 11, outcome maps)",
-                       description="Simulate many Death Star trials at once and write a figure.")
-    p.add_argument("study", choices=("fig11", "map"), help="fig11: third shot stepped by --step; map: grid of second x third shot times")
-    p.add_argument("-o", "--out", metavar="FIG.png", required=True, help="figure to write (PNG, PDF or SVG)")
-    p.add_argument("--plate3-shot", type=float, default=sweeps.FIG11_PLATE3_SHOT_S, help="fig11: when the plate-3 shot is heard (s)")
-    p.add_argument("--from", dest="t_from", type=float, default=None, help="fig11: first third-shot time (s); map: first shot time on both axes")
-    p.add_argument("--to", dest="t_to", type=float, default=None, help="fig11: last third-shot time (s); map: last shot time")
-    p.add_argument("--step", type=float, default=None, help="shot-time step (s); fig11 default 0.01, map default 0.02")
-    p.add_argument("--measure", choices=("turns_over_top", "peak_theta1"), default="turns_over_top", help="map: outcome to show")
-    p.add_argument("--t-end", type=float, default=8.0, dest="t_end", help="simulated time per trial (s)")
-    cluster.add_arguments(p)
-    p.set_defaults(func=run)
 
 
 # Every trial's states are held at once: trials x output samples is bounded (~1 GB of states).
@@ -86,3 +72,23 @@ def run(args: argparse.Namespace) -> int:
         valid = m["turns_over_top"] >= 0
         print(f"wrote {out}: {int(valid.sum())} trials; {int((m['turns_over_top'] > 0).sum())} spin over the top")
     return 0
+
+
+COMMAND = Command(
+    "simulate-sweep",
+    help="Death Star batch studies of shot timing (paper Fig. 11, outcome maps)",
+    description="Simulate many Death Star trials at once and write a figure.",
+    run=run,
+    args=(
+        Arg("study", choices=("fig11", "map"), help="fig11: third shot stepped by --step; map: grid of second x third shot times"),
+        Arg("-o", "--out", metavar="FIG.png", required=True, help="figure to write (PNG, PDF or SVG)"),
+        Arg("--plate3-shot", type=float, default=sweeps.FIG11_PLATE3_SHOT_S, help="fig11: when the plate-3 shot is heard (s)"),
+        Arg("--from", dest="t_from", type=float, default=None, help="fig11: first third-shot time (s); map: first shot time on both axes"),
+        Arg("--to", dest="t_to", type=float, default=None, help="fig11: last third-shot time (s); map: last shot time"),
+        Arg("--step", type=float, default=None, help="shot-time step (s); fig11 default 0.01, map default 0.02"),
+        Arg("--measure", choices=("turns_over_top", "peak_theta1"), default="turns_over_top", help="map: outcome to show"),
+        Arg("--t-end", type=float, default=8.0, dest="t_end", help="simulated time per trial (s)"),
+        cluster.OPTIONS,
+    ),
+)
+register = COMMAND.register

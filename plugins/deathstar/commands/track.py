@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from motorlab.command_spec import Arg, Command
 from motorlab.errors import BadInput
 
 
@@ -27,32 +28,6 @@ def _floats(text: str, option: str) -> list[float]:
         return [float(p) for p in text.split(",") if p.strip()]
     except ValueError:
         raise BadInput(f"{option} takes comma-separated numbers, got {text!r}") from None
-
-
-def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "track",
-        help="track theta1/theta2 and shots from a video of a real target into a measured dataset",
-        description=(
-            "Track the star angle theta1 and hinge angle theta2 in VIDEO and detect shots in its sound track; write "
-            "the trial as docs/spec/measured-data.md files. t = 0 is the first shot heard plus shot_to_departure_s."
-        ),
-    )
-    p.add_argument("video", nargs="?", type=Path, help="video file with an audio track (anything FFmpeg reads)")
-    p.add_argument("-o", "--out", type=Path, metavar="DIR/trialNN.csv", help="trial angle file to write, DIR/trialNN.csv (events and a .tracking.json go beside it)")
-    p.add_argument("--order", metavar="4,1,5,2,3", help="plates in shot order, e.g. 4,1,5,2,3; without it the plate column is left for you to fill")
-    p.add_argument("--start-dataset", action="store_true", help="create DIR/dataset.yaml with this trial (otherwise the trial is added to it)")
-    p.add_argument("--shot-to-departure", type=float, metavar="S", help="seconds from a shot heard to its plate leaving (new dataset; default 0.1)")
-    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="nominal parameter for a new dataset.yaml (L1, L2, ...)")
-    for name, what in (("star", "star body"), ("arm", "coloured plate-4 arm"), ("anchor", "fixed anchor object(s)"), ("plate", "plates (for L1)")):
-        p.add_argument(f"--hsv-{name}", metavar="H0,H1,S0,S1,V0,V1", help=f"OpenCV HSV range of the {what}")
-    p.add_argument("--roi", metavar="X,Y,W,H", help="region of interest in pixels (default: the whole frame)")
-    p.add_argument("--preview", type=Path, metavar="PNG", help="write an image of what was segmented, with the fitted pivot")
-    p.add_argument("--shots", metavar="T1,T2,...", help="shot times in seconds from the first frame, instead of detecting them in the audio")
-    p.add_argument("--shot-threshold", type=float, metavar="FRACTION", help="detector threshold as a fraction of the loudest shot (default 0.25)")
-    p.add_argument("--refractory", type=float, metavar="S", help="seconds after a shot in which no new shot is accepted (default 0.1)")
-    p.add_argument("--demo", type=Path, metavar="OUT_DIR", help="render a synthetic video with known truth into OUT_DIR and track it")
-    p.set_defaults(func=run)
 
 
 def _settings(args):
@@ -180,3 +155,30 @@ def run_demo(folder: Path) -> int:
     if found.size == rv.shot_times_video_s.size:
         print(f"  shot times: max error {np.abs(found - rv.shot_times_video_s).max() * 1e3:.1f} ms")
     return 0
+
+
+COMMAND = Command(
+    "track",
+    help="track theta1/theta2 and shots from a video of a real target into a measured dataset",
+    description="Track the star angle theta1 and hinge angle theta2 in VIDEO and detect shots in its sound track; write "
+        "the trial as docs/spec/measured-data.md files. t = 0 is the first shot heard plus shot_to_departure_s.",
+    run=run,
+    args=(
+        Arg("video", nargs="?", type=Path, help="video file with an audio track (anything FFmpeg reads)"),
+        Arg("-o", "--out", type=Path, metavar="DIR/trialNN.csv", help="trial angle file to write, DIR/trialNN.csv (events and a .tracking.json go beside it)"),
+        Arg("--order", metavar="4,1,5,2,3", help="plates in shot order, e.g. 4,1,5,2,3; without it the plate column is left for you to fill"),
+        Arg("--start-dataset", action="store_true", help="create DIR/dataset.yaml with this trial (otherwise the trial is added to it)"),
+        Arg("--shot-to-departure", type=float, metavar="S", help="seconds from a shot heard to its plate leaving (new dataset; default 0.1)"),
+        Arg("--param", action="append", default=[], metavar="NAME=VALUE", help="nominal parameter for a new dataset.yaml (L1, L2, ...)"),
+        *(Arg(f"--hsv-{name}", metavar="H0,H1,S0,S1,V0,V1", help=f"OpenCV HSV range of the {what}")
+          for name, what in (("star", "star body"), ("arm", "coloured plate-4 arm"),
+                             ("anchor", "fixed anchor object(s)"), ("plate", "plates (for L1)"))),
+        Arg("--roi", metavar="X,Y,W,H", help="region of interest in pixels (default: the whole frame)"),
+        Arg("--preview", type=Path, metavar="PNG", help="write an image of what was segmented, with the fitted pivot"),
+        Arg("--shots", metavar="T1,T2,...", help="shot times in seconds from the first frame, instead of detecting them in the audio"),
+        Arg("--shot-threshold", type=float, metavar="FRACTION", help="detector threshold as a fraction of the loudest shot (default 0.25)"),
+        Arg("--refractory", type=float, metavar="S", help="seconds after a shot in which no new shot is accepted (default 0.1)"),
+        Arg("--demo", type=Path, metavar="OUT_DIR", help="render a synthetic video with known truth into OUT_DIR and track it"),
+    ),
+)
+register = COMMAND.register

@@ -19,23 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from motorlab.command_spec import Arg, Command, OneOf
 from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
-
-
-def register(sub) -> None:
-    p = sub.add_parser("calibrate", help="calibrate camera -> projector pixels with a projected ChArUco board",
-                       description=__doc__.split("\n\n")[0])
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--image", metavar="PHOTO", help="camera image of the projected board")
-    src.add_argument("--camera", type=int, metavar="INDEX", help="camera device index (projects the board itself)")
-    p.add_argument("-o", "--out", metavar="CAL.json", help="calibration file to write")
-    p.add_argument("--board-out", metavar="BOARD.png", help="write the board image to project")
-    p.add_argument("--projector-size", default="1280x720", help="projector resolution WxH (default 1280x720)")
-    p.add_argument("--distortion", action="store_true", help="also fit radial lens distortion (k1, k2)")
-    p.add_argument("--max-mean-px", type=float, default=1.0, help="refuse above this mean residual (projector px)")
-    p.add_argument("--max-p95-px", type=float, default=2.0, help="refuse above this 95th-percentile residual")
-    p.set_defaults(func=run)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -119,3 +105,24 @@ def run(args) -> int:
           f"{res.mean_px:.2f} px mean / {res.p95_px:.2f} px p95 (projector px)"
           + (", camera upside down" if res.upside_down else "") + f" -> {out}")
     return 0
+
+
+COMMAND = Command(
+    "calibrate",
+    help="calibrate camera -> projector pixels with a projected ChArUco board",
+    description=__doc__.split("\n\n")[0],
+    run=run,
+    args=(
+        OneOf(
+            Arg("--image", metavar="PHOTO", help="camera image of the projected board"),
+            Arg("--camera", type=int, metavar="INDEX", help="camera device index (projects the board itself)"),
+        ),
+        Arg("-o", "--out", metavar="CAL.json", help="calibration file to write"),
+        Arg("--board-out", metavar="BOARD.png", help="write the board image to project"),
+        Arg("--projector-size", default="1280x720", help="projector resolution WxH (default 1280x720)"),
+        Arg("--distortion", action="store_true", help="also fit radial lens distortion (k1, k2)"),
+        Arg("--max-mean-px", type=float, default=1.0, help="refuse above this mean residual (projector px)"),
+        Arg("--max-p95-px", type=float, default=2.0, help="refuse above this 95th-percentile residual"),
+    ),
+)
+register = COMMAND.register

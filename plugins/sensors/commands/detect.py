@@ -12,26 +12,13 @@ import csv
 import dataclasses
 from pathlib import Path
 
+from motorlab.command_spec import Arg, Command
 from motorlab.cliargs import output_file
 from motorlab.errors import BadInput
 
 PRIME_FRAMES = 15  # frames whose median and MAD seed the background
 
 COLUMNS = ["t", "x", "y", "frame", "n_frames", "x_cam", "y_cam", "peak", "sigma_score", "uncertainty_px", "streak", "held"]
-
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "detect",
-        help="detect laser hits in a recorded camera video",
-        description="Run the laser-hit detector over a recorded NIR camera video and write one CSV row per hit.",
-    )
-    p.add_argument("video", help="video file (any format OpenCV reads)")
-    p.add_argument("--homography", metavar="H.json", help="camera->projector homography (3x3 JSON list) or calibration file")
-    p.add_argument("-o", "--out", required=True, metavar="HITS.csv", help="output CSV")
-    p.add_argument("--fps", type=float, default=None, help="frame rate when the file's own is missing or wrong")
-    p.add_argument("--k-sigma", type=float, default=None, help="candidate threshold in background sigmas (default 4.5, scaled for white noise: sensors/README.md)")
-    p.set_defaults(func=run)
 
 
 def detect_video(video: str | Path, homography=None, fps: float | None = None, detector: dict | None = None):
@@ -103,3 +90,19 @@ def run(args) -> int:
     units = "projector px" if args.homography else "camera px"
     print(f"{len(rows)} hits -> {out} ({units})")
     return 0
+
+
+COMMAND = Command(
+    "detect",
+    help="detect laser hits in a recorded camera video",
+    description="Run the laser-hit detector over a recorded NIR camera video and write one CSV row per hit.",
+    run=run,
+    args=(
+        Arg("video", help="video file (any format OpenCV reads)"),
+        Arg("--homography", metavar="H.json", help="camera->projector homography (3x3 JSON list) or calibration file"),
+        Arg("-o", "--out", required=True, metavar="HITS.csv", help="output CSV"),
+        Arg("--fps", type=float, default=None, help="frame rate when the file's own is missing or wrong"),
+        Arg("--k-sigma", type=float, default=None, help="candidate threshold in background sigmas (default 4.5, scaled for white noise: sensors/README.md)"),
+    ),
+)
+register = COMMAND.register

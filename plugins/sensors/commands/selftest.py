@@ -18,33 +18,11 @@ import sys
 import time
 from pathlib import Path
 
+from motorlab.command_spec import Arg, Command
 from motorlab.cliargs import output_dir, output_file
 from motorlab.errors import BadInput
 
 MAX_FLASHES = 10_000  # a typo (--flashes 1e8) must not run for hours
-
-
-def register(sub) -> None:
-    p = sub.add_parser(
-        "selftest",
-        help="measure the display->camera round-trip latency and dropped frames",
-        description="Flash a patch on the display and time when the camera sees it (median of >= 20 flashes). "
-                    "Without --device this runs on the simulated rig with an injected latency.",
-    )
-    p.add_argument("--device", metavar="N", help="real rig: camera device index (or video device path); flashes the "
-                   "projector window full screen white and times the camera")
-    p.add_argument("--fullscreen", action="store_true", help="real rig: open the flash window full screen")
-    p.add_argument("--latency", type=float, default=0.1, metavar="S",
-                   help="simulated rig: injected round trip, display change to frame arrival, s (default 0.1)")
-    p.add_argument("--drop-rate", type=float, default=0.0, metavar="R", help="simulated rig: fraction of frames dropped (default 0)")
-    p.add_argument("--jitter", type=float, default=0.002, metavar="S", help="simulated rig: SD of frame arrival times, s (default 0.002)")
-    p.add_argument("--display-lag", type=float, default=0.02, metavar="S", help="simulated rig: part of the round trip spent in the projector (default 0.02)")
-    p.add_argument("--fps", type=float, default=30.0, help="simulated rig: camera frame rate (default 30)")
-    p.add_argument("--exposure", type=float, default=0.02, metavar="S", help="simulated rig: exposure time (default 0.02)")
-    p.add_argument("--flashes", type=int, default=30, metavar="N", help="number of flashes (>= 20, default 30)")
-    p.add_argument("--seed", type=int, default=0, help="simulated rig: random seed")
-    p.add_argument("-o", "--out", metavar="RESULT.json", help="write the result here")
-    p.set_defaults(func=run)
 
 
 def _check(args) -> None:
@@ -187,3 +165,28 @@ def _software() -> str:
         return f"motorlab {version('motorlab')}"
     except Exception:
         return "motorlab"
+
+
+COMMAND = Command(
+    "selftest",
+    help="measure the display->camera round-trip latency and dropped frames",
+    description="Flash a patch on the display and time when the camera sees it (median of >= 20 flashes). "
+        "Without --device this runs on the simulated rig with an injected latency.",
+    run=run,
+    args=(
+        Arg("--device", metavar="N", help="real rig: camera device index (or video device path); flashes the "
+            "projector window full screen white and times the camera"),
+        Arg("--fullscreen", action="store_true", help="real rig: open the flash window full screen"),
+        Arg("--latency", type=float, default=0.1, metavar="S",
+            help="simulated rig: injected round trip, display change to frame arrival, s (default 0.1)"),
+        Arg("--drop-rate", type=float, default=0.0, metavar="R", help="simulated rig: fraction of frames dropped (default 0)"),
+        Arg("--jitter", type=float, default=0.002, metavar="S", help="simulated rig: SD of frame arrival times, s (default 0.002)"),
+        Arg("--display-lag", type=float, default=0.02, metavar="S", help="simulated rig: part of the round trip spent in the projector (default 0.02)"),
+        Arg("--fps", type=float, default=30.0, help="simulated rig: camera frame rate (default 30)"),
+        Arg("--exposure", type=float, default=0.02, metavar="S", help="simulated rig: exposure time (default 0.02)"),
+        Arg("--flashes", type=int, default=30, metavar="N", help="number of flashes (>= 20, default 30)"),
+        Arg("--seed", type=int, default=0, help="simulated rig: random seed"),
+        Arg("-o", "--out", metavar="RESULT.json", help="write the result here"),
+    ),
+)
+register = COMMAND.register
