@@ -89,3 +89,16 @@ def short_pilot_log(tmp_path_factory):
     """(log path, stdout) of one shortened pilot session (``run_short_pilot``), shared by the test
     modules that read a real run; the 0.7 s ITI lets each trial's last audit trail out."""
     return run_short_pilot(tmp_path_factory.mktemp("pilot"), iti_s=0.7)
+
+
+def assert_unwritable_outputs_refused(run, tmp_path: Path, capsys, name: str) -> None:
+    """``run(out)``, a `platform` call with ``-o out``, exits 2 before reading its input for each
+    kind of unwritable output, with motorlab.cliargs.output_file's message naming ``-o`` and no
+    traceback: every command reports the same mistake the same way."""
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for out, needle in ((tmp_path, "is a directory"), (tmp_path / "no" / name, "does not exist"),
+                        (blocker / name, "is a file, not a directory")):
+        assert run(out) == 2
+        err = capsys.readouterr().err
+        assert f"-o {out}" in err and needle in err and "Traceback" not in err

@@ -41,6 +41,15 @@ SUMMARY_TOPICS = (TRIAL, HITS)  # what trial_summary / shot_table / aggregate re
 KEY_COLUMNS = ["session", "participant", "part"]
 
 
+def _topic_table(topic: str) -> property:
+    """A read-only attribute that is the table of ``topic``."""
+
+    def table(self: "SessionData") -> pd.DataFrame:
+        return self[topic]
+
+    return property(table, doc=f"The {topic} table (empty, with key columns, if nothing was logged on it).")
+
+
 @dataclass
 class SessionData:
     """Tables of one or more session logs.
@@ -66,25 +75,12 @@ class SessionData:
     def topics(self) -> list[str]:
         return sorted(self.tables)
 
-    @property
-    def trials(self) -> pd.DataFrame:
-        return self[TRIAL]
-
-    @property
-    def hits(self) -> pd.DataFrame:
-        return self[HITS]
-
-    @property
-    def state(self) -> pd.DataFrame:
-        return self[STATE]
-
-    @property
-    def shapes(self) -> pd.DataFrame:
-        return self[SHAPES]
-
-    @property
-    def frames(self) -> pd.DataFrame:
-        return self[FRAMES]
+    # The documented topics by name: data.trials is data["/trial"].
+    trials = _topic_table(TRIAL)
+    hits = _topic_table(HITS)
+    state = _topic_table(STATE)
+    shapes = _topic_table(SHAPES)
+    frames = _topic_table(FRAMES)
 
     def sensor(self, name: str, kind: str) -> pd.DataFrame:
         return self[f"{SENSOR_PREFIX}{name}/{kind}"]

@@ -49,3 +49,14 @@ def test_shot_delay_keeps_plate_4_at_zero():
     t = np.linspace(0, 2, 21)
     y = MODEL.simulate([shots, shots], [StarParams(), ext.apply(StarParams(), {"delay": 0.25})], t, dt=1 / 120)
     assert np.allclose(y[0, t <= 0.7], y[1, t <= 0.7]) and not np.allclose(y[0, -1], y[1, -1])
+
+
+def test_an_extension_parameter_without_a_starparams_field_is_refused_when_declared():
+    from motorlab.api import Param
+
+    from deathstar.extensions import _star_extension
+
+    with pytest.raises(ValueError, match=r"'typo': no StarParams field \['tau_x'\]; valid: L1, "):
+        _star_extension("typo", "a misspelt field", Param("tau_x", 0.1, "N m", 0.0, 5.0))
+    with pytest.raises(ValueError, match=r"no StarParams field \['delay'\]"):
+        _star_extension("typo", "an unmapped name", Param("delay", 0.1, "s", 0.0, 0.5))

@@ -11,6 +11,7 @@ from motorlab.errors import BadInput
 from sensors.calibration import BoardLayout, CalibrationRefused, calibrate_from_image
 from sensors.mapping import load_mapping
 from sensors.synthetic_views import SimulatedCamera, default_view_homography
+from tests.conftest import assert_unwritable_outputs_refused
 
 LAYOUT = BoardLayout()
 
@@ -132,12 +133,6 @@ def test_bad_homography_files_raise_bad_input(tmp_path, content, match):
 
 
 def test_calibrate_output_path_checked_before_reading_the_image(tmp_path, capsys):
-    # motorlab.cliargs.output_file: the same -o messages as every other command
     photo = tmp_path / "never_read.png"
-    blocker = tmp_path / "file"
-    blocker.write_text("")
-    for out, needle in ((tmp_path, "is a directory"), (tmp_path / "no" / "cal.json", "does not exist"),
-                        (blocker / "cal.json", "is a file, not a directory")):
-        assert main(["calibrate", "--image", str(photo), "-o", str(out)]) == 2
-        err = capsys.readouterr().err
-        assert f"-o {out}" in err and needle in err and "Traceback" not in err
+    assert_unwritable_outputs_refused(lambda out: main(["calibrate", "--image", str(photo), "-o", str(out)]),
+                                      tmp_path, capsys, "cal.json")

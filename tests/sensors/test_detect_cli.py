@@ -9,6 +9,7 @@ import pytest
 
 from motorlab.cli import main
 from sensors.synthetic_views import SpotScene
+from tests.conftest import assert_unwritable_outputs_refused
 
 FPS = 30.0
 # frame -> spots (x, y, amplitude, sigma); pulse lengths 1, 3 and 2 frames, two 100 ms apart
@@ -81,15 +82,8 @@ def test_detect_bad_inputs_exit_2(video, tmp_path, capsys):
 
 
 def test_detect_output_path_checked_before_reading_the_video(tmp_path, capsys):
-    # motorlab.cliargs.output_file: the same -o messages as every other command
     video = tmp_path / "never_read.avi"
-    blocker = tmp_path / "file"
-    blocker.write_text("")
-    for out, needle in ((tmp_path, "is a directory"), (tmp_path / "no" / "h.csv", "does not exist"),
-                        (blocker / "h.csv", "is a file, not a directory")):
-        assert main(["detect", str(video), "-o", str(out)]) == 2
-        err = capsys.readouterr().err
-        assert f"-o {out}" in err and needle in err and "Traceback" not in err
+    assert_unwritable_outputs_refused(lambda out: main(["detect", str(video), "-o", str(out)]), tmp_path, capsys, "h.csv")
 
 
 @pytest.mark.parametrize("seed", [1, 2])
