@@ -4,10 +4,13 @@ Usage: python benchmarks/bench_detection.py [--frames 600] [--false-minutes 10] 
        [--room-seeds 11,12] [--room-conditions plain,shooting,busy_room,upside_down]
 
 1. Per-frame ``SpotDetector.process`` time at 640x480 (median, p99) on
-   pre-rendered frames (flicker, a walking blob, 0-3 spots per frame),
-   against the baseline measured in the same run on the same frames: a plain
-   ``cv2.threshold`` + ``connectedComponentsWithStats`` (~1.3 ms here).
-   Goal (issue 4): p99 <= 2 ms, far inside the camera frame period.
+   pre-rendered MJPG-decoded frames (flicker, a walking blob, 0-3 spots in 3
+   of 4 frames), for all frames and split into frames with and without spots
+   drawn, against the baseline measured in the same run on the same frames: a
+   plain ``cv2.threshold`` + ``connectedComponentsWithStats``; with the load
+   average; one pass (wall time, preemption included) and the best of
+   ``--speed-repeats`` passes per frame (its cost when it has a core).
+   Goal (issue 10): p99 <= 2 ms, far inside the camera frame period.
 2. ``AimTracker.step`` (one filterpy predict + update) cost.
 3. False hits in ``--false-minutes`` of shot-free frames at ``--fps`` with
    ambient drift, lamp flicker and a person-sized blob walking back and
@@ -20,6 +23,7 @@ Usage: python benchmarks/bench_detection.py [--frames 600] [--false-minutes 10] 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import cv2
@@ -37,39 +41,58 @@ def percentiles(x):
     return float(np.median(x)), float(np.percentile(x, 99))
 
 
-def bench_speed(n_frames: int, fps: float) -> None:
+def speed_frames(n_frames: int, fps: float, jpeg_quality: int = 90) -> list[tuple[Frame, int]]:
+    """(frame, number of spots drawn): flicker, a person-sized blob walking across,
+    0-3 spots in 3 of 4 frames after the first 20, JPEG-compressed and decoded
+    like an MJPG camera's frames (its noise is spatially correlated)."""
     rng = np.random.default_rng(0)
     scene = SpotScene(noise_sd=2.0, seed=1, flicker_amplitude=0.05, blob_speed_px_s=200.0, fps=fps)
-    frames = []
+    out = []
     for i in range(n_frames):
-        k = rng.integers(0, 4) if i > 20 else 0
+        k = int(rng.integers(0, 4)) if i > 20 else 0
         spots = [(rng.uniform(20, 620), rng.uniform(20, 460), rng.uniform(15, 300), 1.3) for _ in range(k)]
-        frames.append(Frame(scene.frame(i, spots), i, None, int(i * 1e9 / fps), 1 / fps))
+        ok, buf = cv2.imencode(".jpg", scene.frame(i, spots), [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+        out.append((Frame(cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE), i, None, int(i * 1e9 / fps), 1 / fps), k))
+    return out
+
+
+def _timed_pass(frames) -> tuple[np.ndarray, np.ndarray, int]:
+    """One fresh detector over the frames: per-frame wall times of the detector
+    and of the baseline (after the 20 warm-up frames), and the spots found."""
     det = SpotDetector()
-    for f in frames[:20]:
+    for f, _ in frames[:20]:
         det.process(f)
-    t_det, t_base, t_empty = [], [], []
-    for f in frames[20:]:
+    t_det, t_base, found = [], [], 0
+    for f, _ in frames[20:]:
         a = time.perf_counter()
-        found = det.process(f)
+        found += len(det.process(f))
         b = time.perf_counter()
-        if not found:
-            t_empty.append(b - a)
         _, binary = cv2.threshold(f.image, 200, 255, cv2.THRESH_BINARY)
         cv2.connectedComponentsWithStats(binary, connectivity=8)
-        c = time.perf_counter()
         t_det.append(b - a)
-        t_base.append(c - b)
-    dm, dp = percentiles(t_det)
-    bm, bp = percentiles(t_base)
-    print(f"detector  640x480: median {dm:.3f} ms, p99 {dp:.3f} ms   ({len(t_det)} frames)")
-    if t_empty:
-        em, ep = percentiles(t_empty)
-        print(f"detector, frames with no spot: median {em:.3f} ms, p99 {ep:.3f} ms   ({len(t_empty)} frames)")
-    print(f"baseline threshold+CC: median {bm:.3f} ms, p99 {bp:.3f} ms")
-    print(f"ratio detector/baseline: median {dm / bm:.2f}, p99 {dp / bp:.2f}")
-    print(f"p99 as a fraction of the frame period at {fps:g} fps: {dp / (1e3 / fps):.3f}; goal p99 <= 2 ms: "
-          f"{'met' if dp <= 2.0 else 'NOT met'}")
+        t_base.append(time.perf_counter() - b)
+    return np.asarray(t_det), np.asarray(t_base), found
+
+
+def bench_speed(n_frames: int, fps: float, repeats: int = 5) -> None:
+    """Wall time per frame of one pass (what a camera thread sees, preemption
+    included) and, per frame, the best of ``repeats`` passes (the frame's cost
+    when it has a core: on a loaded machine the first is mostly waiting)."""
+    frames = speed_frames(n_frames, fps)
+    drawn = np.asarray([k for _, k in frames[20:]])
+    runs = [_timed_pass(frames) for _ in range(repeats)]
+    load = os.getloadavg()
+    print(f"detector speed at 640x480, MJPG-decoded frames ({len(drawn)} frames, {drawn.sum()} spots drawn, "
+          f"{runs[0][2]} found); load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+    for title, t_det, t_base in (("one pass", runs[0][0], runs[0][1]),
+                                 (f"best of {repeats} passes per frame", np.min([r[0] for r in runs], axis=0),
+                                  np.min([r[1] for r in runs], axis=0))):
+        bm, bp = percentiles(t_base)
+        print(f" {title}: baseline threshold+CC median {bm:.3f} ms, p99 {bp:.3f} ms (same frames, same run)")
+        for label, sel in (("all frames", drawn >= 0), ("frames with spots", drawn > 0), ("frames without spots", drawn == 0)):
+            dm, dp = percentiles(t_det[sel])
+            print(f"  {label:21s} median {dm:.3f} ms, p99 {dp:.3f} ms  (x{dm / bm:.2f}, x{dp / bp:.2f} the baseline; "
+                  f"{int(sel.sum())} frames; goal p99 <= 2 ms: {'met' if dp <= 2.0 else 'NOT met'})")
 
 
 def bench_kalman(n: int = 20000) -> None:
@@ -129,11 +152,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--fps", type=float, default=30.0)
+    ap.add_argument("--speed-repeats", type=int, default=5, help="passes over the speed frames (best per frame)")
     ap.add_argument("--false-minutes", type=float, default=10.0)
     ap.add_argument("--room-seeds", default="11,12", help="held-out seeds for the room videos ('' skips)")
     ap.add_argument("--room-conditions", default="plain,shooting,busy_room,upside_down")
     args = ap.parse_args()
-    bench_speed(args.frames, args.fps)
+    bench_speed(args.frames, args.fps, args.speed_repeats)
     bench_kalman()
     if args.false_minutes > 0:
         bench_false_hits(args.false_minutes, args.fps)

@@ -35,6 +35,7 @@ Per frame (all in camera pixels):
 from __future__ import annotations
 
 import collections
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -42,6 +43,7 @@ import numpy as np
 
 from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
+from .order_stats import median
 from .spot_shape import SpotShape
 
 
@@ -51,6 +53,7 @@ class _Background:
     var: np.ndarray  # float32
     excess: np.ndarray  # float32 threshold on the excess: max(k sigma, floor)
     n: int = 0
+    neg_excess: np.ndarray | None = None  # -excess, kept with it (the darkening test reads it every frame)
 
 
 class SpotDetector(SpotShape):
@@ -87,7 +90,17 @@ class SpotDetector(SpotShape):
         only ~1.9-2.1x; white sensor noise it cuts 3x, so a dot scores ~1.5x higher
         against the same pixel noise and the thresholds scale up by 1.35x
         (k_sigma 4.5 -> 6.1, k_peak 5.5 -> 7.4), keeping noise out at no cost."""
-        return float(np.clip(self._pix_ratio / 2.1, 1.0, 1.35))
+        return self._k_scale
+
+    @property
+    def _pix_ratio(self) -> float:
+        return self._ratio
+
+    @_pix_ratio.setter
+    def _pix_ratio(self, value: float) -> None:
+        # k_scale is read a dozen times per candidate: computed once here
+        self._ratio = float(value)
+        self._k_scale = float(np.clip(self._ratio / 2.1, 1.0, 1.35))
 
     def reset(self) -> None:
         self._bg = None
@@ -169,7 +182,7 @@ class SpotDetector(SpotShape):
         level = self._level
         if level is None or level.shape != resid.shape:
             level = self._level = np.zeros_like(resid)
-        changed = n_cand > 64 or cv2.countNonZero(cv2.compare(resid, -bg.excess, cv2.CMP_LT)) > 64
+        changed = n_cand > 64 or cv2.countNonZero(cv2.compare(resid, bg.neg_excess, cv2.CMP_LT)) > 64
         if changed:
             k = cfg.local_px
             cv2.boxFilter(resid, -1, (k, k), dst=level)
@@ -251,6 +264,10 @@ class SpotDetector(SpotShape):
         # OpenCV ops write into the row-strided view in place (~2x numpy's speed here).
         sd = cv2.sqrt(cv2.max(bg.var[rows], cfg.min_spread_dn**2))
         cv2.max(cv2.multiply(sd, cfg.k_sigma * self.k_scale), cfg.floor_dn, dst=bg.excess[rows])
+        if bg.neg_excess is None or bg.neg_excess.shape != bg.excess.shape:
+            bg.neg_excess = np.negative(bg.excess)
+        else:
+            np.negative(bg.excess[rows], out=bg.neg_excess[rows])
 
     def _global_gain(self, filt: np.ndarray, mean: np.ndarray) -> float:
         # Median on a sparse grid: robust to spots and to a blob covering < half the picture.
@@ -259,7 +276,7 @@ class SpotDetector(SpotShape):
         ok = m > 4.0
         if np.count_nonzero(ok) < 16:
             return 1.0
-        return float(np.median(f[ok] / m[ok]))
+        return float(median(f[ok] / m[ok]))
 
     def _update_background(self, filt, gain, alpha, spots, all_rows: bool = False) -> None:
         cfg = self.config
@@ -318,11 +335,7 @@ class SpotDetector(SpotShape):
         if n_cand > 64:
             x, y, w, h = cv2.boundingRect(cand)
             return [grow(x, y, x + w, y + h)]
-        cells: dict[tuple[int, int], list[int]] = {}
-        for x, y in cv2.findNonZero(cand).reshape(-1, 2):
-            r = cells.setdefault((int(x) >> 6, int(y) >> 6), [int(x), int(y), int(x) + 1, int(y) + 1])
-            r[0], r[1], r[2], r[3] = min(r[0], x), min(r[1], y), max(r[2], x + 1), max(r[3], y + 1)
-        rects = [grow(*r) for r in cells.values()]
+        rects = [grow(*r) for r in _cell_boxes(cv2.findNonZero(cand).reshape(-1, 2))]
         merged = True
         while merged and len(rects) > 1:
             merged = False
@@ -392,18 +405,14 @@ class SpotDetector(SpotShape):
             return []
         big = np.nonzero(large & (sa > 0))[0]
         big = big[big > 0]
-        near_big = None
+        lut = None
         if big.size:
-            # within large_margin_px of a large structure's own pixels (not of its
-            # bounding box: a spot inside a projected rectangle is not beside its edge)
-            g = cfg.large_margin_px
             lut = np.zeros(n, np.uint8)
             lut[big] = 255
-            near_big = cv2.dilate(lut[labels], cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * g + 1, 2 * g + 1)))
         spots = []
         for i in idx:
             bx, by, bw, bh, area = (int(v) for v in stats[i])
-            if near_big is not None and near_big[by: by + bh, bx: bx + bw][labels[by: by + bh, bx: bx + bw] == i].any():
+            if lut is not None and _beside(lut, labels, i, (bx, by, bw, bh), cfg.large_margin_px):
                 reject(i, Reject.BESIDE_LARGE)  # a person's outline, a lamp: not trusted
                 continue
             gx, gy = bx + xa, by + ya
@@ -433,6 +442,42 @@ class SpotDetector(SpotShape):
 
 
 _SPARSE = (slice(4, None, 8), slice(4, None, 8))  # pixels sampled to measure the noise's correlation
+
+
+def _cell_boxes(pts: np.ndarray) -> list[list[int]]:
+    """Bounding boxes [x0, y0, x1, y1] of the points (x, y) in each 64 x 64 px
+    cell, cells in the order their first point comes. (On Python ints: looping
+    over the numpy rows cost ~5 us a point, 0.3 ms for the 64 a frame may have.)"""
+    cells: dict[tuple[int, int], list[int]] = {}
+    for x, y in pts.tolist():
+        r = cells.get((x >> 6, y >> 6))
+        if r is None:
+            cells[(x >> 6, y >> 6)] = [x, y, x + 1, y + 1]
+        else:
+            r[0], r[1], r[2], r[3] = min(r[0], x), min(r[1], y), max(r[2], x + 1), max(r[3], y + 1)
+    return list(cells.values())
+
+
+def _beside(lut, labels, i, bbox, g) -> bool:
+    """Whether component ``i`` lies within ``g`` px of a large structure's own
+    pixels (``lut[label]`` > 0; not of its bounding box: a spot inside a
+    projected rectangle is not beside its edge). The disc dilation is done
+    only over the component's box plus ``g``, all it can reach (the same
+    answer as dilating the whole window, at a fraction of the cost)."""
+    bx, by, bw, bh = bbox
+    H, W = labels.shape
+    x0, y0, x1, y1 = max(0, bx - g), max(0, by - g), min(W, bx + bw + g), min(H, by + bh + g)
+    large = lut[labels[y0:y1, x0:x1]]
+    if not large.any():
+        return False
+    near = cv2.dilate(large, _disc(g))
+    own = labels[by: by + bh, bx: bx + bw] == i
+    return bool(near[by - y0: by - y0 + bh, bx - x0: bx - x0 + bw][own].any())
+
+
+@functools.lru_cache(maxsize=4)
+def _disc(g: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * g + 1, 2 * g + 1))
 
 
 def _noise_ratio(raw: np.ndarray, filt: np.ndarray) -> float:

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy.ndimage import map_coordinates
 
 from .detection_types import Reject, Spot
+from .order_stats import median, percentile
 
 
 class SpotShape:
@@ -58,7 +60,7 @@ class SpotShape:
         x0, x1 = max(0, int(min(ax, bx) - r_far)), min(W, int(max(ax, bx) + r_far) + 2)
         y0, y1 = max(0, int(min(ay, by) - r_far)), min(H, int(max(ay, by) + r_far) + 2)
         patch = img[y0:y1, x0:x1].astype(np.float32) - self._bg.mean[y0:y1, x0:x1] * np.float32(gain) - level[y0:y1, x0:x1]
-        yy, xx = np.ogrid[y0:y1, x0:x1]
+        yy, xx = np.arange(y0, y1)[:, None], np.arange(x0, x1)[None, :]  # (np.ogrid costs 20 us)
         dx, dy = bx - ax, by - ay
         L2 = dx * dx + dy * dy
         u = 0.0 if L2 == 0 else np.clip(((xx - ax) * dx + (yy - ay) * dy) / L2, 0.0, 1.0)
@@ -67,15 +69,15 @@ class SpotShape:
         core = dist <= 1.5
         if ring.size < 12 or not core.any():
             return ""
-        m = float(np.median(ring))
+        m = float(median(ring))
         top = float(patch[core].max()) - m
-        if float(np.percentile(ring, 90)) - m > cfg.ring_fraction * top:
+        if float(percentile(ring, 90)) - m > cfg.ring_fraction * top:
             return Reject.RING
         yi, xi = min(max(int(round(spot.y)), 0), H - 1), min(max(int(round(spot.x)), 0), W - 1)
         # the pixel's own spread, but never far above the typical pixel's (a
         # person lingering there may have inflated it)
         sd_pix = float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio
-        spread = 1.4826 * float(np.median(np.abs(ring - m)))
+        spread = 1.4826 * float(median(np.abs(ring - m)))
         if spread > cfg.k_structure * sd_pix and not spot.saturated:
             return Reject.LOCAL_CHANGE
         if len(self._history) == self._history.maxlen and not spot.saturated:
@@ -89,8 +91,8 @@ class SpotShape:
             sel = (dist >= m_in) & (dist <= m_in + 3.0)
             was = then[y0:y1, x0:x1][sel].astype(np.float32) * np.float32(gain / g_then)
             diff = img[y0:y1, x0:x1][sel].astype(np.float32) - was
-            md = float(np.median(diff))
-            sd_diff = 1.4826 * float(np.median(np.abs(diff - md)))
+            md = float(median(diff))
+            sd_diff = 1.4826 * float(median(np.abs(diff - md)))
             # on changed surroundings (the local level far from the learned screen)
             # only content that holds really still may carry a spot
             own = spot.flux / float(cfg.local_px * cfg.local_px)  # the spot's own light in the local level
@@ -140,7 +142,8 @@ class SpotShape:
         # per axis, x1.5 in sd because the noise also picks which pixels are in the
         # component (factor measured on synthetic spots, tests/sensors/test_detection.py);
         # 0.02 px floor. sd_raw ~ 3x the 3x3-filtered spread.
-        V = np.where(keep, self._bg.var[ya:yb, xa:xb], 0.0).astype(np.float32) * np.float32(9.0)
+        V = self._bg.var[ya:yb, xa:xb] * np.float32(9.0)
+        V[~keep] = 0.0
         Mv = cv2.moments(V)
         if Mv["m00"] > 0:
             vx, vy = Mv["m10"] / Mv["m00"] + xa - cx, Mv["m01"] / Mv["m00"] + ya - cy
@@ -183,8 +186,6 @@ class SpotShape:
 def _streak_ends(w, xa, ya, centre, axis, length):
     """The streak's two ends along ``axis``, brighter-first, located at half of
     each end's plateau level on the profile along the streak."""
-    from scipy.ndimage import map_coordinates
-
     cx, cy = centre
     normal = np.array([-axis[1], axis[0]])
     half = length / 2 + 6.0
