@@ -137,7 +137,7 @@ def main() -> int:
             for seed in _seeds(args.seeds):
                 out[f"{preset}/{seed}"] = r = run_video(preset, seed, cache)
                 print(f"{preset:12s} seed {seed}: {r['score']}", flush=True)
-        Path(args.out).write_text(json.dumps(out))
+                Path(args.out).write_text(json.dumps(out))  # after each video: a long run can be compared early
         return 0
     a, b = (json.loads(Path(p).read_text()) for p in (args.before, args.after))
     all_ok = True

@@ -35,7 +35,6 @@ Per frame (all in camera pixels):
 from __future__ import annotations
 
 import collections
-import functools
 from dataclasses import dataclass
 
 import cv2
@@ -44,6 +43,7 @@ import numpy as np
 from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
 from .order_stats import median
+from .search_windows import beside_large, search_windows
 from .spot_shape import SpotShape
 
 
@@ -186,7 +186,7 @@ class SpotDetector(SpotShape):
         if changed:
             k = cfg.local_px
             cv2.boxFilter(resid, -1, (k, k), dst=level)
-            cand = cv2.compare(cv2.subtract(resid, level), bg.excess, cv2.CMP_GT)
+            cand = cv2.compare(loc := cv2.subtract(resid, level), bg.excess, cv2.CMP_GT)
             if self.mask is not None:
                 cand &= self.mask
             n_cand = cv2.countNonZero(cand)
@@ -207,7 +207,7 @@ class SpotDetector(SpotShape):
             for rect in self._search_windows(cand, n_cand):
                 if not changed:
                     self._window_level(resid, level, rect)
-                spots += self._components(img, resid, level, gain, rect, rejected)
+                spots += self._components(img, resid, level, gain, rect, rejected, (loc, cand) if changed else None)
             for c in rejected:
                 c.t_ns, c.frame_index = t_ns, frame.index
             del rejected[cfg.max_rejected:]
@@ -322,34 +322,7 @@ class SpotDetector(SpotShape):
     # -- components -------------------------------------------------------------
 
     def _search_windows(self, cand, n_cand) -> list[tuple[int, int, int, int]]:
-        """Disjoint windows (x0, y0, x1, y1) holding every candidate plus the
-        isolation margin. A few scattered candidates (the usual frame: a spot,
-        or a noise pixel) get small windows each instead of one window
-        spanning the image, which keeps connected components cheap."""
-        H, W = cand.shape
-        m = self.config.isolation_margin_px
-
-        def grow(x0, y0, x1, y1):
-            return (max(0, x0 - m), max(0, y0 - m), min(W, x1 + m), min(H, y1 + m))
-
-        if n_cand > 64:
-            x, y, w, h = cv2.boundingRect(cand)
-            return [grow(x, y, x + w, y + h)]
-        rects = [grow(*r) for r in _cell_boxes(cv2.findNonZero(cand).reshape(-1, 2))]
-        merged = True
-        while merged and len(rects) > 1:
-            merged = False
-            for i in range(len(rects)):
-                for j in range(i + 1, len(rects)):
-                    a, b = rects[i], rects[j]
-                    if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
-                        rects[i] = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
-                        del rects[j]
-                        merged = True
-                        break
-                if merged:
-                    break
-        return rects
+        return search_windows(cand, n_cand, self.config.isolation_margin_px)
 
     def _typical_var(self) -> float:
         """Median background variance over a sparse grid, refreshed every 32 frames."""
@@ -367,25 +340,34 @@ class SpotDetector(SpotShape):
         lv = cv2.boxFilter(resid[py0:py1, px0:px1], -1, (k, k))
         level[ya:yb, xa:xb] = lv[ya - py0: yb - py0, xa - px0: xb - px0]
 
-    def _components(self, img, resid, level, gain, rect, rejected) -> list[Spot]:
+    def _components(self, img, resid, level, gain, rect, rejected, whole=None) -> list[Spot]:
         """Spots = components of the *low*-threshold mask that contain candidate
         (high-threshold) pixels, stay compact and look like a laser spot. A laser
         spot is compact at a low threshold; the edge of a moving person or a lamp,
         broken into islands by noise at the high threshold, joins up at the low one
-        into something large that runs out of the search window."""
+        into something large that runs out of the search window. ``whole``: the
+        frame loop's (resid - level, candidates) over the whole frame, if it has them."""
         cfg = self.config
         H, W = img.shape
         xa, ya, xb, yb = rect
-        loc = cv2.subtract(resid[ya:yb, xa:xb], level[ya:yb, xa:xb])
         exc = self._bg.excess[ya:yb, xa:xb]
+        if whole is None:
+            loc = cv2.subtract(resid[ya:yb, xa:xb], level[ya:yb, xa:xb])
+            cand = cv2.compare(loc, exc, cv2.CMP_GT)
+            if self.mask is not None:
+                cand &= self.mask[ya:yb, xa:xb]
+        else:
+            loc, cand = whole[0][ya:yb, xa:xb], whole[1][ya:yb, xa:xb]
         low = cv2.compare(loc, exc * (cfg.k_isolation / cfg.k_sigma), cv2.CMP_GT)
-        cand = cv2.compare(loc, exc, cv2.CMP_GT)
-        if self.mask is not None:
-            cand &= self.mask[ya:yb, xa:xb]
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(low, connectivity=8)
+        # BBDT: the same labels and stats as the default (Spaghetti) at a third of its time here
+        n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(low, 8, cv2.CV_32S, cv2.CCL_BBDT)
         if n <= 1:
             return []
-        seeds = np.bincount(labels[cand > 0], minlength=n)
+        pts = cv2.findNonZero(cand)  # (the few candidate pixels: a boolean index of the window cost ~8x)
+        if pts is None:
+            return []
+        pts = pts.reshape(-1, 2)
+        seeds = np.bincount(labels[pts[:, 1], pts[:, 0]], minlength=n)
         seeds[0] = 0
         sx, sy, sw, sh, sa = (stats[:, k] for k in range(5))
         rw, rh = xb - xa, yb - ya
@@ -412,7 +394,7 @@ class SpotDetector(SpotShape):
         spots = []
         for i in idx:
             bx, by, bw, bh, area = (int(v) for v in stats[i])
-            if lut is not None and _beside(lut, labels, i, (bx, by, bw, bh), cfg.large_margin_px):
+            if lut is not None and beside_large(lut, labels, i, (bx, by, bw, bh), cfg.large_margin_px):
                 reject(i, Reject.BESIDE_LARGE)  # a person's outline, a lamp: not trusted
                 continue
             gx, gy = bx + xa, by + ya
@@ -442,42 +424,6 @@ class SpotDetector(SpotShape):
 
 
 _SPARSE = (slice(4, None, 8), slice(4, None, 8))  # pixels sampled to measure the noise's correlation
-
-
-def _cell_boxes(pts: np.ndarray) -> list[list[int]]:
-    """Bounding boxes [x0, y0, x1, y1] of the points (x, y) in each 64 x 64 px
-    cell, cells in the order their first point comes. (On Python ints: looping
-    over the numpy rows cost ~5 us a point, 0.3 ms for the 64 a frame may have.)"""
-    cells: dict[tuple[int, int], list[int]] = {}
-    for x, y in pts.tolist():
-        r = cells.get((x >> 6, y >> 6))
-        if r is None:
-            cells[(x >> 6, y >> 6)] = [x, y, x + 1, y + 1]
-        else:
-            r[0], r[1], r[2], r[3] = min(r[0], x), min(r[1], y), max(r[2], x + 1), max(r[3], y + 1)
-    return list(cells.values())
-
-
-def _beside(lut, labels, i, bbox, g) -> bool:
-    """Whether component ``i`` lies within ``g`` px of a large structure's own
-    pixels (``lut[label]`` > 0; not of its bounding box: a spot inside a
-    projected rectangle is not beside its edge). The disc dilation is done
-    only over the component's box plus ``g``, all it can reach (the same
-    answer as dilating the whole window, at a fraction of the cost)."""
-    bx, by, bw, bh = bbox
-    H, W = labels.shape
-    x0, y0, x1, y1 = max(0, bx - g), max(0, by - g), min(W, bx + bw + g), min(H, by + bh + g)
-    large = lut[labels[y0:y1, x0:x1]]
-    if not large.any():
-        return False
-    near = cv2.dilate(large, _disc(g))
-    own = labels[by: by + bh, bx: bx + bw] == i
-    return bool(near[by - y0: by - y0 + bh, bx - x0: bx - x0 + bw][own].any())
-
-
-@functools.lru_cache(maxsize=4)
-def _disc(g: int) -> np.ndarray:
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * g + 1, 2 * g + 1))
 
 
 def _noise_ratio(raw: np.ndarray, filt: np.ndarray) -> float:
