@@ -43,7 +43,7 @@ import numpy as np
 from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
 from .order_stats import median
-from .search_windows import beside_large, search_windows
+from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
 from .spot_shape import SpotShape
 
 
@@ -358,17 +358,10 @@ class SpotDetector(SpotShape):
                 cand &= self.mask[ya:yb, xa:xb]
         else:
             loc, cand = whole[0][ya:yb, xa:xb], whole[1][ya:yb, xa:xb]
-        low = cv2.compare(loc, exc * (cfg.k_isolation / cfg.k_sigma), cv2.CMP_GT)
-        # BBDT: the same labels and stats as the default (Spaghetti) at a third of its time here
-        n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(low, 8, cv2.CV_32S, cv2.CCL_BBDT)
-        if n <= 1:
+        found = label_window(loc, exc, cand, cfg.k_isolation / cfg.k_sigma)
+        if found is None:
             return []
-        pts = cv2.findNonZero(cand)  # (the few candidate pixels: a boolean index of the window cost ~8x)
-        if pts is None:
-            return []
-        pts = pts.reshape(-1, 2)
-        seeds = np.bincount(labels[pts[:, 1], pts[:, 0]], minlength=n)
-        seeds[0] = 0
+        n, labels, stats, seeds, pts = found
         sx, sy, sw, sh, sa = (stats[:, k] for k in range(5))
         rw, rh = xb - xa, yb - ya
         # touching a window edge that lies inside the image = extends beyond the margin
@@ -387,20 +380,26 @@ class SpotDetector(SpotShape):
             return []
         big = np.nonzero(large & (sa > 0))[0]
         big = big[big > 0]
-        lut = None
+        lut = maybe = None
+        st = stats.tolist()
         if big.size:
             lut = np.zeros(n, np.uint8)
             lut[big] = 255
+            maybe = maybe_beside(lut, labels, n, idx.size, cfg.large_margin_px)
+        # local excess / threshold = excess in k_sigma units (pixels above the threshold
+        # outside the projection count too, as over the whole component)
+        if self.mask is not None:
+            pts = cv2.findNonZero(cv2.compare(loc, exc, cv2.CMP_GT)).reshape(-1, 2)
+        peaks = peak_ratios(loc, exc, labels, n, pts)
         spots = []
         for i in idx:
-            bx, by, bw, bh, area = (int(v) for v in stats[i])
-            if lut is not None and beside_large(lut, labels, i, (bx, by, bw, bh), cfg.large_margin_px):
+            bx, by, bw, bh, area = st[i]
+            if lut is not None and (maybe is None or maybe[i]) and beside_large(lut, labels, i, st[i][:4], cfg.large_margin_px):
                 reject(i, Reject.BESIDE_LARGE)  # a person's outline, a lamp: not trusted
                 continue
             gx, gy = bx + xa, by + ya
             sub_lab = labels[by: by + bh, bx: bx + bw] == i
-            # local excess / threshold x k_sigma = excess in sigmas (or floor-limited sigmas)
-            score = float(np.max(np.where(sub_lab, loc[by: by + bh, bx: bx + bw] / exc[by: by + bh, bx: bx + bw], 0.0))) * cfg.k_sigma * self.k_scale
+            score = float(peaks[i]) * cfg.k_sigma * self.k_scale  # in sigmas (or floor-limited sigmas)
             if score < cfg.k_peak * self.k_scale:
                 reject(i, Reject.WEAK, score)
                 continue

@@ -1,5 +1,7 @@
-"""Where the detector looks, and what lies around a component: search windows
-around the candidate pixels, and whether a component is beside a large one."""
+"""Where the detector looks and what it reads off the components there: search
+windows around the candidate pixels, each component's peak, and whether it lies
+beside a large one. Over all of a window's components at once where that is
+cheaper (a busy frame has dozens), with the same answers as one by one."""
 
 from __future__ import annotations
 
@@ -51,6 +53,46 @@ def _cell_boxes(pts: np.ndarray) -> list[list[int]]:
         else:
             r[0], r[1], r[2], r[3] = min(r[0], x), min(r[1], y), max(r[2], x + 1), max(r[3], y + 1)
     return list(cells.values())
+
+
+def label_window(loc, exc, cand, k_low: float):
+    """The components of ``loc > k_low x exc`` over a window and, per label, its
+    candidate pixels: (n, labels, stats, seeds, candidate points (x, y)), or
+    None without a component holding a candidate."""
+    low = cv2.compare(loc, exc * k_low, cv2.CMP_GT)
+    # BBDT: the same labels and stats as the default (Spaghetti) at a third of its time here
+    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(low, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    if n <= 1:
+        return None
+    pts = cv2.findNonZero(cand)  # (the few candidate pixels: a boolean index of the window cost ~8x)
+    if pts is None:
+        return None
+    pts = pts.reshape(-1, 2)
+    seeds = np.bincount(labels[pts[:, 1], pts[:, 0]], minlength=n)
+    seeds[0] = 0
+    return n, labels, stats, seeds, pts
+
+
+def peak_ratios(loc, exc, labels, n, pts) -> np.ndarray:
+    """Per label, the largest ``loc / exc`` over its pixels, for the labels of
+    the points ``pts`` (x, y): all pixels with ``loc > exc`` must be among them.
+    (Those are the only ones above 1, so the maximum over a component that has
+    any is theirs: the same float32 quotients as dividing the whole window.)"""
+    px, py = pts[:, 0], pts[:, 1]
+    best = np.zeros(n, np.float32)
+    np.maximum.at(best, labels[py, px], loc[py, px] / exc[py, px])
+    return best
+
+
+def maybe_beside(lut, labels, n, count, g) -> np.ndarray | None:
+    """Per label, whether it may lie within ``g`` px of a large structure: a
+    dilation by the square around ``beside_large``'s disc (separable, ~10x
+    cheaper) at its pixels; False is sure, True needs ``beside_large``. None
+    when ``count`` components are too few for the pass over the window to pay."""
+    if count * 10_000 < labels.size:  # ~50 us per component's box vs ~2 ns per window pixel
+        return None
+    near = cv2.dilate(lut[labels], cv2.getStructuringElement(cv2.MORPH_RECT, (2 * g + 1, 2 * g + 1)))
+    return np.bincount(labels[near > 0], minlength=n) > 0
 
 
 def beside_large(lut, labels, i, bbox, g) -> bool:
