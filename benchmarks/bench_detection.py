@@ -1,6 +1,7 @@
 """Laser detection speed, Kalman step cost, and the 10-minute false-hit rate.
 
-Usage: python benchmarks/bench_detection.py [--frames 600] [--false-minutes 10] [--fps 30]
+Usage: python benchmarks/bench_detection.py [--frames 600] [--speed-repeats 5] [--speed-room plain,busy_room]
+       [--false-minutes 10] [--fps 30]
        [--room-seeds 11,12] [--room-conditions plain,shooting,busy_room,upside_down]
 
 1. Per-frame ``SpotDetector.process`` time at 640x480 (median, p99) on
@@ -11,6 +12,8 @@ Usage: python benchmarks/bench_detection.py [--frames 600] [--false-minutes 10] 
    average; one pass (wall time, preemption included) and the best of
    ``--speed-repeats`` passes per frame (its cost when it has a core).
    Goal (issue 10): p99 <= 2 ms, far inside the camera frame period.
+   Then the same per frame on rendered room videos (``--speed-room``, seed 11):
+   MJPG frames of a plain room and of a busy one (people, projected content).
 2. ``AimTracker.step`` (one filterpy predict + update) cost.
 3. False hits in ``--false-minutes`` of shot-free frames at ``--fps`` with
    ambient drift, lamp flicker and a person-sized blob walking back and
@@ -95,6 +98,37 @@ def bench_speed(n_frames: int, fps: float, repeats: int = 5) -> None:
                   f"{int(sel.sum())} frames; goal p99 <= 2 ms: {'met' if dp <= 2.0 else 'NOT met'})")
 
 
+def bench_speed_room(conditions, seed: int, n_frames: int) -> None:
+    """Per-frame time on the first ``n_frames`` of rendered room videos (a held-out
+    seed), split by whether the detector found a spot, with the baseline per frame."""
+    from sensors.synthetic_room import RoomVideo
+
+    for cond in conditions:
+        v = RoomVideo(cond, seed)
+        frames = [img for _, img in zip(range(n_frames), v.frames())]
+        det = SpotDetector()
+        det.prime(frames[:15])
+        t_det, t_base, found, n_rej = [], [], [], []
+        for i, img in enumerate(frames):
+            a = time.perf_counter()
+            d = det.process(Frame(img, i, None, int(round(i * 1e9 / v.c.fps)), v.c.exposure_s))
+            b = time.perf_counter()
+            cv2.connectedComponentsWithStats(cv2.threshold(img, 200, 255, cv2.THRESH_BINARY)[1], connectivity=8)
+            t_det.append(b - a)
+            t_base.append(time.perf_counter() - b)
+            found.append(len(d))
+            n_rej.append(len(d.rejected))
+        t_det, found, n_rej = np.asarray(t_det), np.asarray(found), np.asarray(n_rej)
+        bm, bp = percentiles(t_base)
+        load = os.getloadavg()[0]
+        print(f"room video {cond} seed {seed}, {len(frames)} frames (load {load:.2f}): baseline median {bm:.3f} ms, p99 {bp:.3f} ms")
+        for label, sel in (("frames with spots", found > 0), ("frames without spots", found == 0)):
+            if sel.any():
+                dm, dp = percentiles(t_det[sel])
+                print(f"  {label:21s} median {dm:.3f} ms, p99 {dp:.3f} ms  (x{dm / bm:.2f}, x{dp / bp:.2f} the baseline; "
+                      f"{int(sel.sum())} frames, {n_rej[sel].mean():.1f} candidates rejected per frame)")
+
+
 def bench_kalman(n: int = 20000) -> None:
     tr = AimTracker()
     rng = np.random.default_rng(0)
@@ -154,10 +188,14 @@ def main() -> None:
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--speed-repeats", type=int, default=5, help="passes over the speed frames (best per frame)")
     ap.add_argument("--false-minutes", type=float, default=10.0)
+    ap.add_argument("--speed-room", default="plain,busy_room", help="room videos to time per frame ('' skips)")
+    ap.add_argument("--speed-room-frames", type=int, default=600)
     ap.add_argument("--room-seeds", default="11,12", help="held-out seeds for the room videos ('' skips)")
     ap.add_argument("--room-conditions", default="plain,shooting,busy_room,upside_down")
     args = ap.parse_args()
     bench_speed(args.frames, args.fps, args.speed_repeats)
+    if args.speed_room:
+        bench_speed_room(args.speed_room.split(","), 11, args.speed_room_frames)
     bench_kalman()
     if args.false_minutes > 0:
         bench_false_hits(args.false_minutes, args.fps)

@@ -267,7 +267,7 @@ class SpotDetector(SpotShape):
         if bg.neg_excess is None or bg.neg_excess.shape != bg.excess.shape:
             bg.neg_excess = np.negative(bg.excess)
         else:
-            np.negative(bg.excess[rows], out=bg.neg_excess[rows])
+            cv2.multiply(bg.excess[rows], -1.0, dst=bg.neg_excess[rows])  # (numpy on the row-strided view: ~1.5x)
 
     def _global_gain(self, filt: np.ndarray, mean: np.ndarray) -> float:
         # Median on a sparse grid: robust to spots and to a blob covering < half the picture.
