@@ -22,8 +22,8 @@ Per frame (all in camera pixels):
    with candidate pixels is a spot if it is compact (area, extent, does not
    run out of the margin: a person's outline or a lamp's edge, broken into
    islands at the high threshold, joins up at the low one), not next to a
-   large component, inside the projection mask, and peaks above ``k_peak``
-   sigmas. Its position is the brightness-weighted sub-pixel centroid of the
+   large component, not in a large changing region (``change_mask``), inside
+   the projection mask, and peaks above ``k_peak`` sigmas. Its position is the brightness-weighted sub-pixel centroid of the
    background-subtracted raw image over the component's pixels.
 7. An elongated component is a recoil streak: its position is the streak's
    *start*, defined as the end whose first quarter is brighter (the muzzle
@@ -42,6 +42,7 @@ import numpy as np
 
 from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
+from .change_mask import ChangeMask
 from .order_stats import median
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
 from .spot_shape import SpotShape
@@ -80,6 +81,7 @@ class SpotDetector(SpotShape):
         self._var_typ: tuple[int, float] | None = None
         self._prev_spots: list[Spot] = []  # spots of the last exposure (a spot near one continues it)
         self._history: collections.deque = collections.deque(maxlen=self.config.change_lag_frames + 1)
+        self._change = ChangeMask(lag=self.config.change_lag_frames)  # large regions changing: people, content
         self._pix_ratio = 2.0  # raw pixel sigma / filtered sigma (2 for MJPG noise, 3 for white): measured at warm-up
 
     # -- public -------------------------------------------------------------
@@ -165,6 +167,7 @@ class SpotDetector(SpotShape):
         jump = abs(gain / self._last_gain - 1.0)
         self._last_gain = gain
         self._history.append((img, gain, filt))  # recent exposures: local-change test, what holds still
+        self._change.update(filt, gain, float(np.sqrt(self._typical_var())), bg.mean)
         # Excess in grey levels (frame - gain x mean): sensor noise does not scale
         # with the room light, so the spread is learned and thresholded in grey
         # levels (in background units a light switched on shrank the learned spread
@@ -197,6 +200,7 @@ class SpotDetector(SpotShape):
                 self._guard_left -= 1
             self.frames_suppressed += 1
             self._update_background(filt, gain, cfg.relearn_alpha, spots=(), all_rows=True)
+            self._change.relearn(bg.mean, filt, gain, cfg.relearn_alpha)
             self._prev_spots = []
             return Detections(status="suppressed", reason=reason or self._guard_reason + " (settling)", frame_index=frame.index, gain=gain)
 
@@ -212,6 +216,7 @@ class SpotDetector(SpotShape):
                 c.t_ns, c.frame_index = t_ns, frame.index
             del rejected[cfg.max_rejected:]
         self._update_background(filt, gain, cfg.alpha, spots)
+        self._change.relearn(bg.mean, filt, gain, cfg.relearn_alpha, spots, cfg.exclusion_px)
         self._prev_spots = spots
         return Detections(spots, frame_index=frame.index, gain=gain, rejected=rejected)
 
@@ -364,8 +369,9 @@ class SpotDetector(SpotShape):
         n, labels, stats, seeds, pts = found
         sx, sy, sw, sh, sa = (stats[:, k] for k in range(5))
         rw, rh = xb - xa, yb - ya
-        # touching a window edge that lies inside the image = extends beyond the margin
-        escapes = ((sx == 0) & (xa > 0)) | ((sy == 0) & (ya > 0)) | ((sx + sw == rw) & (xb < W)) | ((sy + sh == rh) & (yb < H))
+        # touching a window edge = extends beyond the margin (at the image border too:
+        # a person entering the view is cut there, and a cut spot cannot be measured)
+        escapes = (sx == 0) | (sy == 0) | (sx + sw == rw) | (sy + sh == rh)
         large = (sa > cfg.max_spot_area) | (sw > cfg.max_spot_extent_px) | (sh > cfg.max_spot_extent_px) | escapes
 
         def reject(i, reason, score=0.0, at=None):
@@ -396,6 +402,9 @@ class SpotDetector(SpotShape):
             bx, by, bw, bh, area = st[i]
             if lut is not None and (maybe is None or maybe[i]) and beside_large(lut, labels, i, st[i][:4], cfg.large_margin_px):
                 reject(i, Reject.BESIDE_LARGE)  # a person's outline, a lamp: not trusted
+                continue
+            if self._change.busy_at(xa + bx + bw / 2, ya + by + bh / 2):
+                reject(i, Reject.CHANGED_REGION)  # a person's badge or clothing, content being moved
                 continue
             gx, gy = bx + xa, by + ya
             sub_lab = labels[by: by + bh, bx: bx + bw] == i

@@ -132,8 +132,9 @@ class Reject:
     LOCAL_CHANGE = "local_change"  # changing structure around it (a person, moving content), not a flat screen
     OUTSIDE_MASK = "outside_mask"  # outside the projection
     STATIC = "static"  # as bright in the previous exposure, where it was no spot: part of the picture (a ghost), not an onset
+    CHANGED_REGION = "changed_region"  # in or beside a large region that is changing (a person walking, content moved or switched), or on the edge of changed content not yet learned
 
-    ALL = (WEAK, SPECK, TOO_LARGE, BESIDE_LARGE, TOO_WIDE, RING, LOCAL_CHANGE, OUTSIDE_MASK, STATIC)
+    ALL = (WEAK, SPECK, TOO_LARGE, BESIDE_LARGE, TOO_WIDE, RING, LOCAL_CHANGE, OUTSIDE_MASK, STATIC, CHANGED_REGION)
 
 
 @dataclass

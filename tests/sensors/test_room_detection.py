@@ -178,24 +178,51 @@ def case_beside_large():  # a laser-like dot 10 px from that line, its own compo
     return got
 
 
-def case_local_change():
-    """A laser-like dot on a surface that moves (a badge on a walking person)."""
+def moving_texture(size, step_px, tag):
+    """Frames with a textured patch of ``size`` px moving ``step_px`` a frame, carrying a
+    laser-like dot; the reasons near the dot in the frames after the recent-frame history
+    has seen it move (each frame must give no hit)."""
     import cv2
 
     scene, det, i = primed()
     rng = np.random.default_rng(0)
-    texture = cv2.GaussianBlur(rng.normal(0, 12.0, (40, 40)).astype(np.float32), (0, 0), 2.0) * 3.0
+    texture = cv2.GaussianBlur(rng.normal(0, 12.0, (size, size)).astype(np.float32), (0, 0), 2.0) * 3.0
     got = set()
     for k in range(6):
         img = scene.background(i + k)
-        x0 = 200 + 5 * k  # the textured patch moves 5 px a frame, carrying the dot
-        img[220:260, x0: x0 + 40] += texture + 30.0
-        add_gaussian_spot(img, x0 + 20.0, 240.0, 40.0, 1.3)
+        x0 = 200 + step_px * k
+        img[240 - size // 2: 240 + size // 2, x0: x0 + size] += texture + 30.0
+        add_gaussian_spot(img, x0 + size / 2, 240.0, 40.0, 1.3)
         d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
         if k >= 4:
-            assert len(d) == 0
-            got |= reasons_near(d, x0 + 20, 240)
+            assert len(d) == 0, tag
+            got |= reasons_near(d, x0 + size / 2, 240)
     return got
+
+
+def case_local_change():
+    """A laser-like dot on a small textured surface that has just come into view (a
+    sleeve, a hand): too small to be a changed region, but its ring is not flat screen."""
+    import cv2
+
+    scene, det, i = primed()
+    texture = cv2.GaussianBlur(np.random.default_rng(0).normal(0, 12.0, (20, 20)).astype(np.float32), (0, 0), 2.0) * 3.0
+    got = set()
+    for k in range(3):
+        img = scene.background(i + k)
+        img[230:250, 290:310] += texture
+        if k >= 1:
+            add_gaussian_spot(img, 300.0, 240.0, 40.0, 1.3)
+        d = det.process(Frame(finish(img, 2.0), i + k, None, 0, 1 / FPS))
+        assert not any(np.hypot(s.x - 300, s.y - 240) < 4 for s in d)
+        got |= reasons_near(d, 300, 240)
+    return got
+
+
+def case_changed_region():
+    """A laser-like dot on a large textured surface that moves 5 px a frame (a badge on a
+    walking person): inside a large region that is changing."""
+    return moving_texture(40, 5, "changed_region")
 
 
 def case_static():
@@ -235,6 +262,7 @@ REJECTION_CASES = {
     Reject.SPECK: case_speck, Reject.TOO_WIDE: case_too_wide, Reject.WEAK: case_weak, Reject.RING: case_ring,
     Reject.TOO_LARGE: case_too_large, Reject.BESIDE_LARGE: case_beside_large,
     Reject.LOCAL_CHANGE: case_local_change, Reject.STATIC: case_static, Reject.OUTSIDE_MASK: case_outside_mask,
+    Reject.CHANGED_REGION: case_changed_region,
 }
 
 
