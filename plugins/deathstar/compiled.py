@@ -186,6 +186,17 @@ def _consts(P, i):
 assert len(PARAM_VECTOR) == 16, "_consts lists every row of the parameter matrix by hand (numba takes no *args here)"
 
 
+@_njit
+def step_live(x0, x1, x2, x3, t, h, deps, ramp, P, method):
+    """:func:`step_c` for the live path (deathstar.live): floats and arrays in, the new state out.
+
+    ``P`` is the (len(PARAM_VECTOR), 1) parameter matrix. numba types a tuple
+    argument in Python on every call (the 16-field StarConsts ~1 us, the
+    returned pair of tuples more); floats and arrays it types in C.
+    """
+    return step_c((x0, x1, x2, x3), t, h, deps, ramp, _consts(P, 0), method)[0]
+
+
 @_njit_inline
 def _consts_have_extra(k):
     """Does a trial (StarConsts) use any torque beyond the viscous ones (EXTRA_TORQUE_FIELDS)?"""

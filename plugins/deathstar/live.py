@@ -28,10 +28,10 @@ import math
 
 import numpy as np
 
-from .compiled import step_c
+from .compiled import step_live
 from .eom import N_PLATES, REST_STATE
-from .params import StarParams, param_vector, star_consts
-from .schedule import PlateSchedule
+from .params import StarParams, param_vector
+from .schedule import PlateSchedule, mass_fraction
 from .stepping import DEFAULT_DT, DEFAULT_INTEGRATOR, EPS_T, METHOD_CODES, Diverged, hermite_weights
 
 
@@ -51,7 +51,7 @@ class LiveStar:
         if not (self.dt > 0 and math.isfinite(self.dt)):
             raise ValueError(f"step dt must be a positive finite number of seconds, got {dt!r}")
         self.params = params
-        self.consts = star_consts(param_vector(params))
+        self.prm = np.ascontiguousarray(param_vector(params).reshape(-1, 1))  # one trial's column, as compiled.step_live takes it
         self.m_plate = float(params.m_plate)
         self.ramp = float(params.departure_time)
         self._schedule = PlateSchedule(np.full((1, N_PLATES), np.inf), np.array([self.ramp]))
@@ -109,7 +109,7 @@ class LiveStar:
             t_next = (k + 1) * self.dt
             stop = min(self._next_breakpoint(t), t_next)
             x = self._X[i]
-            new, _ = step_c((float(x[0]), float(x[1]), float(x[2]), float(x[3])), t, stop - t, self._schedule.departures, self.ramp, self.consts, code)
+            new = step_live(float(x[0]), float(x[1]), float(x[2]), float(x[3]), t, stop - t, self._schedule.departures, self.ramp, self.prm, code)
             if not all(map(math.isfinite, new)):
                 raise Diverged(
                     f"Death Star state became non-finite at t = {stop:.4f} s; "
@@ -173,6 +173,11 @@ class LiveStar:
         return out
 
     def masses_at(self, t: float) -> np.ndarray:
-        """Plate masses (5,) at time t (a departure at t has already happened)."""
-        t = np.array([float(t)])
-        return self._schedule.masses(np.array([self.m_plate]), t, t)[0]
+        """Plate masses (5,) at time t (a departure at t has already happened).
+
+        The scalar rule (schedule.mass_fraction) per plate: the same floats as
+        PlateSchedule.masses, without its ~20 us of array set-up, called three times a frame.
+        """
+        t = float(t)
+        m, ramp = self.m_plate, self.ramp
+        return np.array([m * mass_fraction(t, t, float(d), ramp) for d in self.departures])
