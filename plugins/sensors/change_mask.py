@@ -73,8 +73,14 @@ class ChangeMask:
         if long_ is not None:
             dense |= long_
         self.dense, self.edge = dense, edge  # (kept for diagnostics)
-        self.busy = cv2.dilate(dense, self._beside) | cv2.dilate(edge, k3)
-        calm = (cv2.dilate(moving, k3) | cv2.dilate(dense, self._near)) == 0
+        # (a plain room has no dense sample: the disc dilations of nothing, ~0.25 ms, are skipped)
+        any_dense = cv2.countNonZero(dense) > 0
+        self.busy = cv2.dilate(edge, k3)
+        near = cv2.dilate(moving, k3)
+        if any_dense:
+            self.busy |= cv2.dilate(dense, self._beside)
+            near |= cv2.dilate(dense, self._near)
+        calm = near == 0
         self._still = np.where(calm, np.minimum(self._still, 254) + 1, 0).astype(np.uint8)
         self._calm = calm.view(np.uint8) * np.uint8(255)
         stale = cv2.compare(cv2.absdiff(self._bias, 0.0), max(1.5 * noise_sd, 0.5) / gain, cv2.CMP_GT)
@@ -129,18 +135,27 @@ class ChangeMask:
         if self._stale is None:
             return
         st = self.step
-        ys, xs = np.nonzero(self._stale)
+        bx, by, bw, bh = cv2.boundingRect(self._stale)  # (np.nonzero: ~20x its time)
         H, W = mean.shape
-        y0, y1 = int(ys.min()) * st, min(H, (int(ys.max()) + 1) * st)
-        x0, x1 = int(xs.min()) * st, min(W, (int(xs.max()) + 1) * st)
+        y0, y1 = by * st, min(H, (by + bh) * st)
+        x0, x1 = bx * st, min(W, (bx + bw) * st)
         sub = self._stale[y0 // st: (y1 + st - 1) // st, x0 // st: (x1 + st - 1) // st]
-        m = cv2.resize(sub, (sub.shape[1] * st, sub.shape[0] * st), interpolation=cv2.INTER_NEAREST)
-        m = np.ascontiguousarray(m[: y1 - y0, : x1 - x0])
+        m = np.ascontiguousarray(_upsample(sub, st)[: y1 - y0, : x1 - x0])
         for sp in spots:
             bx, by, bw, bh = sp.bbox
             m[max(0, by - margin - y0): max(0, by + bh + margin - y0), max(0, bx - margin - x0): max(0, bx + bw + margin - x0)] = 0
         norm = filt[y0:y1, x0:x1] * np.float32(1.0 / gain)
         cv2.accumulateWeighted(norm, mean[y0:y1, x0:x1], alpha, mask=m)
+
+
+def _upsample(a: np.ndarray, st: int) -> np.ndarray:
+    """Each sample of a uint8 image repeated over st x st pixels (what
+    cv2.resize with INTER_NEAREST gives at an integer factor; for st = 4 one
+    multiply makes each byte four, ~20x faster than the resize)."""
+    if st != 4:
+        return cv2.resize(a, (a.shape[1] * st, a.shape[0] * st), interpolation=cv2.INTER_NEAREST)
+    wide = (a.astype(np.uint32) * np.uint32(0x01010101)).view(np.uint8).reshape(a.shape[0], a.shape[1] * 4)
+    return wide.repeat(4, axis=0)
 
 
 def _disc(r: float) -> np.ndarray:
