@@ -5,7 +5,10 @@
 1. Real-time single trial: cost of one 60 Hz frame (RK4, dt = 1/240 s: 4 steps)
    through the live integrator and through the whole target plugin
    (step + state + shapes + a past-time hit test), against the 16.7 ms frame
-   budget and against the vectorised numpy path at N = 1.
+   budget and against the vectorised numpy path at N = 1. With ``--baseline
+   REF`` (e.g. 14ea07e, before the dynamics split) the same frames per frame,
+   median and p99, in this tree and in commit REF, alternating in one run
+   (benchmarks/live_frames.py).
 2. Batch: trial-steps per second of dynamics.simulate (compiled, parallel over
    trials; blocks of trials in lockstep with vectorised polynomial sin/cos)
    against the per-trial layout (blocks of one trial, libm sin/cos), timed alternately in the same run, and against a per-trial scipy.integrate.solve_ivp (DOP853, piecewise
@@ -79,6 +82,24 @@ def bench_single(frames: int) -> list[tuple[str, float]]:
             ("numpy path N=1, per 60 Hz frame (baseline)", per_numpy)]
 
 
+def report_baseline(ref: str, rounds: int) -> None:
+    """Per-frame target and live-integrator cost here and at commit ``ref``, same run."""
+    import live_frames
+
+    load0 = os.getloadavg()[0]
+    res = live_frames.compare(ref, rounds=rounds)
+    print(f"\n1b. Per frame against commit {ref}, same run, alternating blocks of 180 frames, {rounds} rounds "
+          f"(load average {load0:.1f} -> {os.getloadavg()[0]:.1f}, {os.cpu_count()} cores)")
+    print(f"{'what':48s} {'median':>10s} {'p99':>10s}")
+    med = {}
+    for (tree, mode), v in res.items():
+        us = np.asarray(v) / 1e3
+        med[(tree, mode)] = float(np.median(us))
+        print(f"{mode + ' frame, ' + tree:48s} {med[(tree, mode)]:7.1f} us {np.percentile(us, 99):7.1f} us")
+    for mode in live_frames.MODES:
+        print(f"{'ratio this tree / ' + ref + ', ' + mode + ' (median)':48s} {med[('this tree', mode)] / med[(ref, mode)]:9.2f} x")
+
+
 def bench_batch(n_trials: int, n_scipy: int, t_end: float) -> dict[str, float]:
     rng = np.random.default_rng(0)
     dep = np.tile(dynamics.departure_times(SHOTS, 0.1), (n_trials, 1))
@@ -139,6 +160,9 @@ def bench_batch(n_trials: int, n_scipy: int, t_end: float) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run)")
+    ap.add_argument("--baseline", metavar="REF", help="also time the live path per frame at git commit REF, in the same run")
+    ap.add_argument("--baseline-rounds", type=int, default=20, help="alternating blocks of 180 frames per tree (default 20)")
+    ap.add_argument("--single-only", action="store_true", help="skip the batch part")
     args = ap.parse_args()
     frames = 120 if args.quick else 600
     n_trials = 2000 if args.quick else 20000
@@ -152,6 +176,10 @@ def main() -> None:
     for name, s in rows:
         print(f"{name:48s} {s * 1e6:9.1f} us {s / FRAME_BUDGET_S:17.2%}")
     print(f"{'speedup live vs numpy N=1':48s} {rows[2][1] / rows[0][1]:10.1f} x")
+    if args.baseline:
+        report_baseline(args.baseline, args.baseline_rounds)
+    if args.single_only:
+        return
 
     print(f"\n2. Batch: {n_trials} trials x {t_end:g} s, reference sequence with jittered shot times")
     b = bench_batch(n_trials, n_scipy, t_end)

@@ -18,8 +18,8 @@ the bracketing boundaries. This is what latency-compensated hit tests use.
 The sub-step loop here is Python, not the compiled batch loop: the live
 trial advances a few steps per frame and can rewind when a departure is
 scheduled, so it keeps every boundary in the history; one compiled step
-from Python costs ~4 us (bench_dynamics: ~50 us per 60 Hz frame, 0.3 % of
-its budget).
+from Python (compiled.step_live) costs ~2 us, a 60 Hz frame ~15 us, 0.1 % of
+its budget (bench_dynamics --baseline).
 """
 
 from __future__ import annotations

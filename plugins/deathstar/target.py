@@ -229,16 +229,21 @@ class DeathStarTarget(Target):
     def geometry_at(self, t: float) -> dict[str, Any]:
         """Pivot, star centre and plate centres (projector px) and masses at time t."""
         x = self.live.state_at(t)
-        (xs, ys), (xp, yp) = dynamics.positions(x[0], x[2], self.star_params.L1, self.star_params.L2)
-        cx, cy = self.to_px(xs, ys)
-        px, py = self.to_px(xp, yp)
+        centre, plates = self._centres_px(x)
         return {
             "state": x,
             "pivot": (float(self.p["origin_x_px"]), float(self.p["origin_y_px"])),
-            "centre": (float(cx), float(cy)),
-            "plates": [(float(a), float(b)) for a, b in zip(px, py)],
+            "centre": centre,
+            "plates": plates,
             "masses": self.live.masses_at(t),
         }
+
+    def _centres_px(self, x: np.ndarray) -> tuple[tuple[float, float], list[tuple[float, float]]]:
+        """Star centre and plate centres (projector px) of state x."""
+        (xs, ys), (xp, yp) = dynamics.positions(x[0], x[2], self.star_params.L1, self.star_params.L2)
+        cx, cy = self.to_px(xs, ys)
+        px, py = self.to_px(xp, yp)
+        return (float(cx), float(cy)), [(float(a), float(b)) for a, b in zip(px.tolist(), py.tolist())]
 
     def _plate_active(self, plate: int, t: float) -> bool:
         if not self.p["activator"] and not self.moving:
@@ -253,12 +258,12 @@ class DeathStarTarget(Target):
 
     def shapes(self, t: float | None = None) -> list[Shape]:
         t = self.live.t_shown if t is None else float(t)
-        geo = self.geometry_at(t)
+        _, plates = self._centres_px(self.live.state_at(t))  # no geometry_at: shapes need no masses (a frame calls this twice)
         r = float(self.p["plate_radius_m"]) * float(self.p["px_per_m"])
         out = []
         if self.p["activator"]:
             out.append(Shape(ACTIVATOR_ID, float(self.p["activator_x_px"]), float(self.p["activator_y_px"]), float(self.p["activator_radius_px"]), self.activator_shown()))
-        for i, (x, y) in enumerate(geo["plates"]):
+        for i, (x, y) in enumerate(plates):
             out.append(Shape(PLATE_IDS[i], x, y, r, self._plate_active(i + 1, t)))
         return out
 
