@@ -1,4 +1,4 @@
-"""sensors.components answers as the one-by-one computations it replaced (the
+"""sensors.components (and change_mask's upsampling) answer as the computations they replaced (the
 detector's decisions must not move with its speed-ups): checked against those
 computations, written out here, on random masks and windows."""
 
@@ -89,3 +89,14 @@ def test_search_windows_hold_every_candidate_with_its_margin_and_are_disjoint():
         ys, xs = np.nonzero(cand)
         for x, y in zip(xs, ys):
             assert covered[max(0, y - 20): y + 21, max(0, x - 20): x + 21].all()
+
+
+def test_change_mask_upsampling_is_nearest_neighbour_resize():
+    from sensors.change_mask import _upsample
+
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        h, w = int(rng.integers(1, 130)), int(rng.integers(1, 170))
+        a = rng.integers(0, 256, (h, w)).astype(np.uint8)
+        for st in (2, 4):
+            assert np.array_equal(_upsample(a, st), cv2.resize(a, (w * st, h * st), interpolation=cv2.INTER_NEAREST))
