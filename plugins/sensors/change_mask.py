@@ -39,7 +39,9 @@ class ChangeMask:
         self._near = _disc(settle_px / step)
         self._long = max(2, int(round(long_px / step)))
         self._hist: collections.deque = collections.deque(maxlen=lag + 1)
-        self.busy: np.ndarray | None = None  # uint8 (0/255) per sample
+        self._busy: np.ndarray | None = None  # uint8 (0/255) per sample, see ``busy``
+        self._dense_busy: np.ndarray | None = None
+        self._step_dn = 2.5
         self._still: np.ndarray | None = None  # frames since the neighbourhood last moved (uint8, saturates)
         self._stale: np.ndarray | None = None  # settled samples the background has not learned (uint8 0/255)
         self._bias: np.ndarray | None = None  # frame - background per sample, averaged over recent frames
@@ -51,56 +53,56 @@ class ChangeMask:
         o, st = self.step // 2, self.step
         s = filt[o::st, o::st] * np.float32(1.0 / gain)
         self._hist.append(s)
-        if self.busy is None or self.busy.shape != s.shape:
-            self.busy = np.zeros(s.shape, np.uint8)
+        if self._still is None or self._still.shape != s.shape:
             self._still = np.zeros(s.shape, np.uint8)
             self._bias = np.zeros(s.shape, np.float32)
         self._stale = None
         self._calm = None
-        # a step in the bias (before this frame: a spot's onset is no step yet)
-        k3 = np.ones((3, 3), np.uint8)
-        step_dn = max(4.0 * noise_sd, 2.5) / gain
-        rng = cv2.subtract(cv2.dilate(self._bias, k3), cv2.erode(self._bias, k3))
-        # an edge steps by much of the bias itself (inside a patch still being learned it varies less)
-        edge = cv2.compare(rng, cv2.max(cv2.dilate(cv2.absdiff(self._bias, 0.0), k3) * np.float32(0.5), step_dn), cv2.CMP_GT)
-        self._diff = cv2.subtract(s, mean[o::st, o::st])
+        self._step_dn = max(4.0 * noise_sd, 2.5) / gain
+        self._busy = None  # (computed when a candidate asks: most frames have none)
+        self._diff = np.subtract(s, mean[o::st, o::st])
         if len(self._hist) < self._hist.maxlen:
             return
+        k3 = np.ones((3, 3), np.uint8)
         thr = max(self.k_move * 1.41 * noise_sd, self.floor_dn) / gain
         moving = cv2.compare(cv2.absdiff(s, self._hist[0]), thr, cv2.CMP_GT)
-        dense = cv2.compare(cv2.blur(moving, (self.window, self.window)), 255.0 * self.fill, cv2.CMP_GE)
-        long_ = self._long_runs(moving)
-        if long_ is not None:
-            dense |= long_
-        self.dense, self.edge = dense, edge  # (kept for diagnostics)
-        # (a plain room has no dense sample: the disc dilations of nothing, ~0.25 ms, are skipped)
-        any_dense = cv2.countNonZero(dense) > 0
-        self.busy = cv2.dilate(edge, k3)
-        near = cv2.dilate(moving, k3)
-        if any_dense:
-            self.busy |= cv2.dilate(dense, self._beside)
-            near |= cv2.dilate(dense, self._near)
-        calm = near == 0
-        self._still = np.where(calm, np.minimum(self._still, 254) + 1, 0).astype(np.uint8)
-        self._calm = calm.view(np.uint8) * np.uint8(255)
+        n_moving = cv2.countNonZero(moving)
+        dense = self._large(moving) if n_moving else np.zeros_like(moving)
+        self.dense = dense
+        not_calm = cv2.dilate(moving, k3) if n_moving else moving
+        self._dense_busy = None
+        if cv2.countNonZero(dense):
+            self._dense_busy = cv2.dilate(dense, self._beside)
+            not_calm |= cv2.dilate(dense, self._near)
+        self._calm = cv2.bitwise_not(not_calm)
+        self._still = cv2.bitwise_and(cv2.add(self._still, 1), self._calm)  # (saturates at 255)
         stale = cv2.compare(cv2.absdiff(self._bias, 0.0), max(1.5 * noise_sd, 0.5) / gain, cv2.CMP_GT)
         stale &= cv2.compare(self._still, self.settle_frames, cv2.CMP_GE)
         if cv2.countNonZero(stale):
             self._stale = cv2.dilate(stale, k3)
 
+    def _large(self, moving: np.ndarray) -> np.ndarray:
+        dense = cv2.compare(cv2.blur(moving, (self.window, self.window)), 255.0 * self.fill, cv2.CMP_GE)
+        long_ = self._long_runs(moving)
+        return dense if long_ is None else dense | long_
+
     def _long_runs(self, moving: np.ndarray) -> np.ndarray | None:
         """Moving samples connected over more than ``long_px``: the moving edge of a
         uniform object (a person in plain clothes walking slowly) is a thin band,
-        but longer than any laser spot or recoil streak."""
+        but longer than any laser spot or recoil streak. Labelled at half this
+        resolution (a 2x2 block moves if any sample in it does), ~4x cheaper."""
         if cv2.countNonZero(moving) < self._long:
             return None
-        # (BBDT: the default's labels and stats at a third of its time here)
-        n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(moving, 8, cv2.CV_32S, cv2.CCL_BBDT)
-        big = np.maximum(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]) >= self._long
+        h, w = moving.shape
+        half = cv2.compare(cv2.resize(moving, ((w + 1) // 2, (h + 1) // 2), interpolation=cv2.INTER_AREA), 0, cv2.CMP_GT)
+        # (BBDT: the default's labels and stats at a third of its time)
+        n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(half, 8, cv2.CV_32S, cv2.CCL_BBDT)
+        big = np.maximum(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]) * 2 >= self._long
         big[0] = False
         if not big.any():
             return None
-        return (big.astype(np.uint8) * 255)[labels]
+        grown = cv2.resize((big.astype(np.uint8) * 255)[labels], (w, h), interpolation=cv2.INTER_NEAREST)
+        return grown & moving
 
     def _spot_free(self, shape, spots) -> np.ndarray | None:
         if not spots:
@@ -112,12 +114,29 @@ class ChangeMask:
             m[max(0, (by - 4) // st): (by + bh + 4) // st + 1, max(0, (bx - 4) // st): (bx + bw + 4) // st + 1] = 0
         return m
 
+    @property
+    def busy(self) -> np.ndarray | None:
+        """uint8 0/255 per sample: large moving regions grown by ``beside_px``, and the
+        edges of unlearned content (steps in the bias before this frame's update: a
+        spot's onset is no step yet)."""
+        if self._busy is None and self._bias is not None:
+            k3 = np.ones((3, 3), np.uint8)
+            b = self._bias
+            rng = cv2.subtract(cv2.dilate(b, k3), cv2.erode(b, k3))
+            # an edge steps by much of the bias itself (inside a patch still being learned it varies less)
+            edge = cv2.compare(rng, cv2.max(cv2.dilate(cv2.absdiff(b, 0.0), k3) * np.float32(0.5), self._step_dn), cv2.CMP_GT)
+            self.edge = edge  # (kept for diagnostics)
+            busy = cv2.dilate(edge, k3)
+            self._busy = busy if self._dense_busy is None else busy | self._dense_busy
+        return self._busy
+
     def busy_at(self, x: float, y: float) -> bool:
-        if self.busy is None:
+        busy = self.busy
+        if busy is None:
             return False
-        h, w = self.busy.shape
+        h, w = busy.shape
         i, j = min(max(int(y) // self.step, 0), h - 1), min(max(int(x) // self.step, 0), w - 1)
-        return bool(self.busy[i, j])
+        return bool(busy[i, j])
 
     def relearn(self, mean: np.ndarray, filt: np.ndarray, gain: float, alpha: float, spots=(), margin: int = 4) -> None:
         """Learn, in place and on every row, the background where the picture has
@@ -160,5 +179,7 @@ def _upsample(a: np.ndarray, st: int) -> np.ndarray:
 
 
 def _disc(r: float) -> np.ndarray:
+    """A square of half-width ``r`` (a rectangular kernel: OpenCV dilates with it in
+    separable passes, ~10x faster than with a disc of that size)."""
     k = 2 * max(0, int(round(r))) + 1
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    return np.ones((k, k), np.uint8)

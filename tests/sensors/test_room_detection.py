@@ -57,6 +57,26 @@ def test_room_video_recall_precision_and_centre_error(condition, seed):
         assert len(held) == video.c.held_count  # one hit per 2 s held laser
 
 
+def test_busy_room_recall_precision_and_centre_error():
+    """The busy room at 60 fps: people walking through (textured clothes, reflective
+    dots on the body, entering at the image edge), projected rectangles appearing and
+    vanishing, the light switched on and off, 7 % duplicated frames. Pulses at 16/s
+    instead of the preset's 6 (the same conditions, 2/3 of the frames to render:
+    ~65 s for this test at load 6 on 2 cores)."""
+    video = RoomVideo("busy_room", 3, n_pulses=210, pulse_rate_hz=16.0)
+    assert len(video.truth) >= 200 and video.c.fps == 60 and video.people and video.rects and video.switches
+    hits, statuses = detect(video)
+    sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
+    # Measured on this video: recall 0.952 (199/209), precision 0.961 (199/207), median
+    # centre error 0.06 px (the issue's goal is 0.975 for both). On the dev seeds 1-2 the
+    # misses were mostly pulses within ~15 px of a rectangle's edge that appeared or
+    # vanished a few frames before (beside_large, changed_region) or in the guard after a
+    # light switch; the false hits, edges of content not yet learned.
+    assert sc.recall >= 0.93 and sc.precision >= 0.94, sc.line()
+    assert sc.median_error_px <= 0.5, sc.line()
+    assert not any(statuses[h.onset_index] == "duplicate" for h in hits)
+
+
 def test_dim_pulses_really_are_6_sigma_of_the_decoded_noise():
     """The generator's own claim, checked on its output: the decoded peak of a
     dim pulse is ~6 x the per-pixel temporal noise of the decoded frames."""
