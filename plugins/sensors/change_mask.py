@@ -79,7 +79,10 @@ class ChangeMask:
         stale = cv2.compare(cv2.absdiff(self._bias, 0.0), max(1.5 * noise_sd, 0.5) / gain, cv2.CMP_GT)
         stale &= cv2.compare(self._still, self.settle_frames, cv2.CMP_GE)
         if cv2.countNonZero(stale):
-            self._stale = cv2.dilate(stale, k3)
+            # patches, not the odd sample the noise of the average lifts
+            stale &= cv2.compare(cv2.blur(stale, (3, 3)), 255.0 * 2.5 / 9, cv2.CMP_GE)
+            if cv2.countNonZero(stale):
+                self._stale = cv2.dilate(stale, k3)
 
     def _large(self, moving: np.ndarray) -> np.ndarray:
         dense = cv2.compare(cv2.blur(moving, (self.window, self.window)), 255.0 * self.fill, cv2.CMP_GE)
