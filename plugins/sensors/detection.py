@@ -138,13 +138,7 @@ class SpotDetector(SpotShape):
 
     def process(self, frame: Frame) -> Detections:
         img = frame.image
-        if img.ndim != 2 or img.dtype != np.uint8:
-            raise ValueError(f"frame {frame.index}: image must be uint8 H x W grey, got {img.dtype} {img.shape}")
-        if self._shape is not None and img.shape != self._shape:
-            raise ValueError(f"frame {frame.index}: image size changed from {self._shape} to {img.shape}")
-        self._shape = img.shape
-        if self.mask is not None and self.mask.shape != img.shape:
-            raise ValueError(f"projection mask is {self.mask.shape}, frames are {img.shape}")
+        self._check_frame(img, frame.index)
         self.frames_seen += 1
         cfg = self.config
         # A repeated frame (a driver re-sending its last buffer when it missed an
@@ -219,6 +213,16 @@ class SpotDetector(SpotShape):
         self._change.relearn(bg.mean, filt, gain, cfg.relearn_alpha, spots, cfg.exclusion_px)
         self._prev_spots = spots
         return Detections(spots, frame_index=frame.index, gain=gain, rejected=rejected)
+
+    def _check_frame(self, img: np.ndarray, index: int) -> None:
+        """A frame the detector can compare with what it learned, or a clear error."""
+        if img.ndim != 2 or img.dtype != np.uint8:
+            raise ValueError(f"frame {index}: image must be uint8 H x W grey, got {img.dtype} {img.shape}")
+        if self._shape is not None and img.shape != self._shape:
+            raise ValueError(f"frame {index}: image size changed from {self._shape} to {img.shape}")
+        self._shape = img.shape
+        if self.mask is not None and self.mask.shape != img.shape:
+            raise ValueError(f"projection mask is {self.mask.shape}, frames are {img.shape}")
 
     def _guard(self, jump: float, n_cand: int, size: int) -> str:
         """The illumination guard's reason to suppress this frame ('' for none); arms the guard."""
@@ -345,6 +349,18 @@ class SpotDetector(SpotShape):
         lv = cv2.boxFilter(resid[py0:py1, px0:px1], -1, (k, k))
         level[ya:yb, xa:xb] = lv[ya - py0: yb - py0, xa - px0: xb - px0]
 
+    def _window_masks(self, resid, level, exc, rect, whole):
+        """The window's (resid - level, candidate mask): cut from the frame loop's
+        whole-frame ones when it has them, else computed over the window only."""
+        xa, ya, xb, yb = rect
+        if whole is not None:
+            return whole[0][ya:yb, xa:xb], whole[1][ya:yb, xa:xb]
+        loc = cv2.subtract(resid[ya:yb, xa:xb], level[ya:yb, xa:xb])
+        cand = cv2.compare(loc, exc, cv2.CMP_GT)
+        if self.mask is not None:
+            cand &= self.mask[ya:yb, xa:xb]
+        return loc, cand
+
     def _components(self, img, resid, level, gain, rect, rejected, whole=None) -> list[Spot]:
         """Spots = components of the *low*-threshold mask that contain candidate
         (high-threshold) pixels, stay compact and look like a laser spot. A laser
@@ -356,13 +372,7 @@ class SpotDetector(SpotShape):
         H, W = img.shape
         xa, ya, xb, yb = rect
         exc = self._bg.excess[ya:yb, xa:xb]
-        if whole is None:
-            loc = cv2.subtract(resid[ya:yb, xa:xb], level[ya:yb, xa:xb])
-            cand = cv2.compare(loc, exc, cv2.CMP_GT)
-            if self.mask is not None:
-                cand &= self.mask[ya:yb, xa:xb]
-        else:
-            loc, cand = whole[0][ya:yb, xa:xb], whole[1][ya:yb, xa:xb]
+        loc, cand = self._window_masks(resid, level, exc, rect, whole)
         found = label_window(loc, exc, cand, cfg.k_isolation / cfg.k_sigma)
         if found is None:
             return []
