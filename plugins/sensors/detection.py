@@ -43,6 +43,7 @@ import numpy as np
 from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
 from .change_mask import ChangeMask
+from .noise_tail import NoiseTailMeter
 from .order_stats import median
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
 from .spot_shape import SpotShape
@@ -82,6 +83,7 @@ class SpotDetector(SpotShape):
         self._prev_spots: list[Spot] = []  # spots of the last exposure (a spot near one continues it)
         self._history: collections.deque = collections.deque(maxlen=self.config.change_lag_frames + 1)
         self._change = ChangeMask(lag=self.config.change_lag_frames)  # large regions changing: people, content
+        self.noise_tail = NoiseTailMeter()  # heavier-tailed noise (a re-encoded video) raises k_peak
         self._pix_ratio = 2.0  # raw pixel sigma / filtered sigma (2 for MJPG noise, 3 for white): measured at warm-up
 
     # -- public -------------------------------------------------------------
@@ -198,6 +200,8 @@ class SpotDetector(SpotShape):
             self._prev_spots = []
             return Detections(status="suppressed", reason=reason or self._guard_reason + " (settling)", frame_index=frame.index, gain=gain)
 
+        if not changed:
+            self.noise_tail.add(resid, bg.var)
         spots: list[Spot] = []
         rejected: list[Candidate] = []
         if n_cand:
@@ -419,7 +423,7 @@ class SpotDetector(SpotShape):
             gx, gy = bx + xa, by + ya
             sub_lab = labels[by: by + bh, bx: bx + bw] == i
             score = float(peaks[i]) * cfg.k_sigma * self.k_scale  # in sigmas (or floor-limited sigmas)
-            if score < cfg.k_peak * self.k_scale:
+            if score < cfg.k_peak * self.k_scale * self.noise_tail.factor:
                 reject(i, Reject.WEAK, score)
                 continue
             spot = self._measure(img, gain, level, gx, gy, bw, bh, area, score, sub_lab)

@@ -52,6 +52,7 @@ class DetectorConfig:
     k_peak_narrow: float = 7.0  # ... must reach this many sigmas (noise blobs are narrow)
     ring_fraction: float = 0.5  # the brightest tenth of the ring may reach this fraction of the peak
     k_structure: float = 3.0  # ring spread above this many pixel sigmas: changing structure around it
+    jpeg_ringing: float = 0.045  # ... plus this fraction of the spot's peak (compression rings around a bright dot)
     duplicate_mean_dn: float = 0.2  # mean |frame - previous| below this: a repeated frame
     new_fraction: float = 0.5  # a spot not continuing one must have risen by this fraction of its excess since the last exposure
     continue_px: float = 8.0  # a spot this close to one of the last exposure continues it

@@ -48,7 +48,7 @@ class SpotShape:
         H, W = img.shape
         if not spot.saturated and spot.width_px > 1.15 * hi + 0.2:
             return Reject.TOO_WIDE  # (a streak's width is its PSF's too)
-        if not spot.is_streak and spot.width_px < cfg.narrow_width_px and spot.sigma_score < cfg.k_peak_narrow * self.k_scale:
+        if not spot.is_streak and spot.width_px < cfg.narrow_width_px and spot.sigma_score < cfg.k_peak_narrow * self.k_scale * self.noise_tail.factor:
             # MJPG noise at threshold comes in narrow blobs (sigma ~0.5 px); a dim
             # laser dot is wider (its core alone measures >= 0.65 px)
             return Reject.SPECK
@@ -78,7 +78,12 @@ class SpotShape:
         # person lingering there may have inflated it)
         sd_pix = float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio
         spread = 1.4826 * float(median(np.abs(ring - m)))
-        if spread > cfg.k_structure * sd_pix and not spot.saturated:
+        # JPEG (MJPG cameras, a video re-encoded once more) rings around a bright
+        # dot in proportion to its contrast: the ring may carry that much on top
+        # of the noise (measured 0.02-0.03 of the peak; with the noise bound
+        # alone a video written once more lost 3 % of its bright dots here).
+        ringing = cfg.jpeg_ringing * top
+        if spread > float(np.hypot(cfg.k_structure * sd_pix, ringing)) and not spot.saturated:
             return Reject.LOCAL_CHANGE
         if len(self._history) == self._history.maxlen and not spot.saturated:
             # The screen around a laser spot holds still: projected content that has
@@ -98,7 +103,7 @@ class SpotShape:
             own = spot.flux / float(cfg.local_px * cfg.local_px)  # the spot's own light in the local level
             changed = abs(float(level[yi, xi]) - own) > cfg.k_change * float(np.sqrt(self._bg.var[yi, xi]))
             k = cfg.k_moving_changed if changed else cfg.k_moving
-            if max(abs(md), sd_diff) > k * 1.41 * sd_pix:
+            if max(abs(md), sd_diff) > float(np.hypot(k * 1.41 * sd_pix, ringing)):
                 return Reject.LOCAL_CHANGE
         if not spot.is_streak:
             # brightest pixel against the mean of its 3x3: 1.2-1.7 for a PSF of sigma

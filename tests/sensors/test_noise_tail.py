@@ -1,0 +1,84 @@
+"""The dark-side noise-tail meter, and a re-encoded video through `platform detect`'s path.
+
+A video written once more (decoded MJPG re-encoded by a recorder) has a
+heavier noise tail than the camera's own stream; the meter reads it off the
+residual's negative side and raises the acceptance threshold. Checked
+against analytic tails (Gaussian, Laplacian) and on a rendered room video
+that is written to an MJPG AVI (compressed a second time) and scored.
+"""
+
+import os
+from math import erfc, sqrt
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+import numpy as np
+import pytest
+from scipy.special import ndtri
+
+from sensors import noise_tail
+from sensors.commands.detect import detect_video
+from sensors.noise_tail import NoiseTailMeter, factor_for
+from sensors.pulse_scoring import score
+from sensors.synthetic_room import RoomVideo
+
+
+def test_factor_is_one_up_to_the_reference_rate_then_rises_to_its_cap():
+    ref = noise_tail.REFERENCE_RATE
+    assert factor_for(0.0) == factor_for(ref) == factor_for(float("nan")) == 1.0
+    rates = [2 * ref, 5 * ref, 20 * ref, 100 * ref]
+    f = [factor_for(r) for r in rates]
+    assert all(1.0 < a < b for a, b in zip(f, f[1:])), f
+    # the ratio of the Gaussian levels with the two tail probabilities
+    assert f[0] == pytest.approx(ndtri(1 - ref) / ndtri(1 - 2 * ref), rel=1e-12)
+    assert factor_for(0.3) == noise_tail.MAX_FACTOR
+
+
+def _feed(draw, frames=30, shape=(480, 640), sd=0.7, seed=0):
+    rng = np.random.default_rng(seed)
+    m = NoiseTailMeter()
+    var = np.full(shape, sd * sd, np.float32)
+    for _ in range(frames):
+        m.add(draw(rng, shape, sd).astype(np.float32), var)
+    return m
+
+
+def test_gaussian_noise_reads_its_own_tail_and_keeps_the_thresholds():
+    m = _feed(lambda rng, shape, sd: rng.normal(0.0, sd, shape))
+    expected = 0.5 * erfc(noise_tail.Z / sqrt(2))  # 3.4e-6 below -4.5 sigma
+    assert m.samples >= noise_tail.MIN_SAMPLES
+    assert m.rate < 5 * expected  # (a count of ~2 in 576k samples)
+    assert m.factor == 1.0
+
+
+def test_laplacian_noise_of_the_same_spread_reads_its_analytic_tail_and_raises_them():
+    # Laplace(b) has sd b*sqrt(2) and P(x < -z sd) = exp(-z sqrt(2)) / 2: 8.6e-4 at 4.5 sd
+    m = _feed(lambda rng, shape, sd: rng.laplace(0.0, sd / np.sqrt(2), shape))
+    expected = 0.5 * np.exp(-noise_tail.Z * np.sqrt(2))
+    assert m.rate == pytest.approx(expected, rel=0.1)
+    assert m.factor == pytest.approx(factor_for(expected), rel=0.02)
+    assert 1.15 < m.factor <= noise_tail.MAX_FACTOR
+
+
+def test_bright_side_alone_does_not_move_the_meter():
+    # laser light (only positive) in every frame: the dark side stays Gaussian
+    def draw(rng, shape, sd):
+        x = rng.normal(0.0, sd, shape)
+        x[::7, ::5] += 40.0
+        return x
+
+    assert _feed(draw).factor == 1.0
+
+
+def test_a_re_encoded_plain_room_video_through_platform_detect(tmp_path):
+    """The frames as an MJPG camera delivers them, written to an AVI by OpenCV (so
+    compressed a second time), read back and detected as `platform detect` does.
+    Measured (seed 2): factor 1.15, recall 0.995, precision 0.995; without the
+    meter precision was 0.92 on such a video (seed 31: 18 noise blobs)."""
+    video = RoomVideo("plain", 2)
+    path = video.write_video(tmp_path / "plain_reencoded.avi")
+    rows = detect_video(path)
+    sc = score(video.truth, [(r["frame"], r["x"], r["y"]) for r in rows])
+    assert len(video.truth) >= 195
+    assert sc.recall >= 0.975 and sc.precision >= 0.975, sc.line()
+    assert sc.median_error_px <= 0.5, sc.line()
