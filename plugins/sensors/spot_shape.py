@@ -155,7 +155,9 @@ class SpotShape:
             r2 = Mv["mu20"] + Mv["mu02"] + Mv["m00"] * (vx * vx + vy * vy)
         else:
             r2 = 0.0
-        var_c = 2.25 * r2 / (2 * flux * flux)
+        # (max: cv2.moments' central moments come from m20 - m10^2/m00, a few ulp below 0
+        # for a tiny component; that made position_sd NaN)
+        var_c = 2.25 * max(r2, 0.0) / (2 * flux * flux)
         spot = Spot(
             x=cx, y=cy, peak=peak, area=area, sigma_score=score, bbox=(gx, gy, bw, bh), flux=flux,
             centroid=(cx, cy), saturated=peak >= 254.5, position_sd_px=float(np.hypot(np.sqrt(var_c), 0.02)),
