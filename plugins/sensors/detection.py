@@ -43,7 +43,7 @@ import numpy as np
 from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
 from .change_mask import ChangeMask
-from .noise_tail import NoiseTailMeter
+from .noise_tail import NoiseTailMap, NoiseTailMeter
 from .order_stats import median
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
 from .spot_shape import SpotShape
@@ -83,7 +83,8 @@ class SpotDetector(SpotShape):
         self._prev_spots: list[Spot] = []  # spots of the last exposure (a spot near one continues it)
         self._history: collections.deque = collections.deque(maxlen=self.config.change_lag_frames + 1)
         self._change = ChangeMask(lag=self.config.change_lag_frames)  # large regions changing: people, content
-        self.noise_tail = NoiseTailMeter()  # heavier-tailed noise (a re-encoded video) raises k_peak
+        self.noise_tail = NoiseTailMeter()  # heavier-tailed noise (a re-encoded video) raises k_peak ...
+        self.noise_map = NoiseTailMap()  # ... and so does, locally, a spread that lags changed content
         self._pix_ratio = 2.0  # raw pixel sigma / filtered sigma (2 for MJPG noise, 3 for white): measured at warm-up
 
     # -- public -------------------------------------------------------------
@@ -133,6 +134,10 @@ class SpotDetector(SpotShape):
         self._refresh_excess(slice(None))
         self._last_gain = 1.0
         self._shape = mean.shape
+
+    def tail_factor(self, x: float, y: float) -> float:
+        """How much the acceptance thresholds rise at (x, y) for the noise's measured tail."""
+        return max(self.noise_tail.factor, self.noise_map.factor_at(x, y))
 
     def spread(self) -> np.ndarray | None:
         """Current per-pixel background spread of the filtered image (for diagnostics)."""
@@ -202,6 +207,7 @@ class SpotDetector(SpotShape):
 
         if not changed:
             self.noise_tail.add(resid, bg.var)
+        self.noise_map.add(loc if changed else resid, bg.var)
         spots: list[Spot] = []
         rejected: list[Candidate] = []
         if n_cand:
@@ -423,7 +429,7 @@ class SpotDetector(SpotShape):
             gx, gy = bx + xa, by + ya
             sub_lab = labels[by: by + bh, bx: bx + bw] == i
             score = float(peaks[i]) * cfg.k_sigma * self.k_scale  # in sigmas (or floor-limited sigmas)
-            if score < cfg.k_peak * self.k_scale * self.noise_tail.factor:
+            if score < cfg.k_peak * self.k_scale * self.tail_factor(xa + bx + bw / 2, ya + by + bh / 2):
                 reject(i, Reject.WEAK, score)
                 continue
             spot = self._measure(img, gain, level, gx, gy, bw, bh, area, score, sub_lab)

@@ -21,13 +21,16 @@ estimate itself, which the thresholds were tuned with).
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import ndtri
+from scipy.special import gammaincinv, ndtri
 
 Z = 4.5  # level (in learned sigmas) whose exceedance rate is counted
 REFERENCE_RATE = 5.0e-5  # rate below -Z on once-compressed MJPG video: measured 3.9-4.6e-5 (plain, shooting, busy room)
 MIN_SAMPLES = 400_000  # samples before the reading is used (~21 quiet frames of 640x480 on the grid)
 MAX_FACTOR = 1.3
 GRID = (slice(2, None, 4), slice(2, None, 4))  # every 4th pixel each way: past the 3x3 filter's reach
+CELL = (15, 20)  # grid samples per map cell (60 x 80 px)
+MAP_FRAMES = 60.0  # the map's memory (exponential, in frames)
+CONFIDENCE = 0.1  # the map uses the rate's lower 90 % bound: a cell's few chance counts raise nothing
 
 
 class NoiseTailMeter:
@@ -49,6 +52,55 @@ class NoiseTailMeter:
     @property
     def rate(self) -> float:
         return self.below / self.samples if self.samples else float("nan")
+
+
+class NoiseTailMap:
+    """The same reading per 60 x 80 px cell over the last ~``MAP_FRAMES`` frames.
+
+    Where the picture changed (projected content that appeared or vanished, a
+    room light switched on) the learned spread lags the picture: measured on a
+    busy room, the local residual fell below -4.5 learned sigmas 3.4e-3 of the
+    time inside recently changed content and 2.2e-3 in the 1.5 s after a light
+    switch, against 5e-5 elsewhere; noise blobs there made most of the room's
+    false hits. A cell's factor comes from its rate's lower confidence bound
+    (Poisson), so a calm cell stays at 1 and a cell with a real excess rises
+    within ~10 frames. Guarded frames (the light switch itself) are not counted.
+    """
+
+    def __init__(self) -> None:
+        self._below: np.ndarray | None = None  # exponentially weighted counts per cell
+        self._n: np.ndarray | None = None
+        self.factors: np.ndarray | None = None  # per cell, >= 1
+        self._cell_px = (CELL[0] * 4, CELL[1] * 4)
+
+    def add(self, resid: np.ndarray, var: np.ndarray) -> None:
+        r, v = resid[GRID], var[GRID]
+        cy, cx = r.shape[0] // CELL[0], r.shape[1] // CELL[1]
+        if cy == 0 or cx == 0:
+            return
+        r, v = r[: cy * CELL[0], : cx * CELL[1]], v[: cy * CELL[0], : cx * CELL[1]]
+        below = (r * np.abs(r) < -(Z * Z) * v).reshape(cy, CELL[0], cx, CELL[1]).sum(axis=(1, 3))
+        a = 1.0 / MAP_FRAMES
+        if self._below is None or self._below.shape != below.shape:
+            self._below = np.zeros(below.shape)
+            self._n = np.zeros(below.shape)
+        self._below += a * (below - self._below)
+        self._n += a * (CELL[0] * CELL[1] - self._n)
+        k, n = self._below * MAP_FRAMES, self._n * MAP_FRAMES  # counts and samples in the memory
+        lower = np.where(k > 0, gammaincinv(np.maximum(k, 1e-9), CONFIDENCE), 0.0) / np.maximum(n, 1.0)
+        f = np.ones_like(lower)
+        hot = lower > REFERENCE_RATE
+        if hot.any():
+            f[hot] = np.minimum(MAX_FACTOR, ndtri(1.0 - REFERENCE_RATE) / ndtri(1.0 - np.minimum(lower[hot], 0.4)))
+        self.factors = f
+
+    def factor_at(self, x: float, y: float) -> float:
+        f = self.factors
+        if f is None:
+            return 1.0
+        i = min(max(int(y) // self._cell_px[0], 0), f.shape[0] - 1)
+        j = min(max(int(x) // self._cell_px[1], 0), f.shape[1] - 1)
+        return float(f[i, j])
 
 
 def factor_for(rate: float) -> float:

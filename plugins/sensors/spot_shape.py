@@ -48,7 +48,7 @@ class SpotShape:
         H, W = img.shape
         if not spot.saturated and spot.width_px > 1.15 * hi + 0.2:
             return Reject.TOO_WIDE  # (a streak's width is its PSF's too)
-        if not spot.is_streak and spot.width_px < cfg.narrow_width_px and spot.sigma_score < cfg.k_peak_narrow * self.k_scale * self.noise_tail.factor:
+        if not spot.is_streak and spot.width_px < cfg.narrow_width_px and spot.sigma_score < cfg.k_peak_narrow * self.k_scale * self.tail_factor(spot.x, spot.y):
             # MJPG noise at threshold comes in narrow blobs (sigma ~0.5 px); a dim
             # laser dot is wider (its core alone measures >= 0.65 px)
             return Reject.SPECK

@@ -82,3 +82,49 @@ def test_a_re_encoded_plain_room_video_through_platform_detect(tmp_path):
     assert len(video.truth) >= 195
     assert sc.recall >= 0.975 and sc.precision >= 0.975, sc.line()
     assert sc.median_error_px <= 0.5, sc.line()
+
+
+def _map_after(frames, inflate_cells=(), factor_sd=1.6, seed=1):
+    """A NoiseTailMap fed Gaussian residuals of a known spread, some cells noisier than learned."""
+    from sensors.noise_tail import NoiseTailMap
+
+    rng = np.random.default_rng(seed)
+    m = NoiseTailMap()
+    sd = 0.7
+    var = np.full((480, 640), sd * sd, np.float32)
+    scale = np.ones((480, 640), np.float32)
+    for i, j in inflate_cells:  # 60 x 80 px cells
+        scale[i * 60:(i + 1) * 60, j * 80:(j + 1) * 80] = factor_sd
+    for _ in range(frames):
+        m.add((rng.normal(0.0, sd, (480, 640)) * scale).astype(np.float32), var)
+    return m
+
+
+def test_map_stays_at_one_where_the_learned_spread_is_right():
+    m = _map_after(120)
+    assert m.factors.shape == (8, 8)
+    assert np.all(m.factors == 1.0)  # the Poisson lower bound: chance counts raise nothing
+
+
+def test_map_raises_only_the_cells_whose_noise_outgrew_the_learned_spread():
+    # a 1.6x spread is what changed content did in a busy room (rate 3.4e-3 below -4.5 learned sigmas)
+    m = _map_after(40, inflate_cells=[(2, 3), (5, 6)])
+    hot = np.zeros((8, 8), bool)
+    hot[2, 3] = hot[5, 6] = True
+    assert np.all(m.factors[~hot] == 1.0)
+    assert np.all(m.factors[hot] == noise_tail.MAX_FACTOR)
+    assert m.factor_at(3 * 80 + 10, 2 * 60 + 10) == noise_tail.MAX_FACTOR
+    assert m.factor_at(10, 10) == 1.0
+    assert m.factor_at(-5, 10_000) == 1.0  # off the frame: the nearest cell
+
+
+def test_map_forgets_once_the_spread_is_learned_again():
+    from sensors.noise_tail import MAP_FRAMES
+
+    m = _map_after(40, inflate_cells=[(0, 0)])
+    assert m.factors[0, 0] > 1.0
+    rng = np.random.default_rng(5)
+    var = np.full((480, 640), 0.49, np.float32)
+    for _ in range(int(6 * MAP_FRAMES)):
+        m.add(rng.normal(0.0, 0.7, (480, 640)).astype(np.float32), var)
+    assert m.factors[0, 0] == 1.0

@@ -67,12 +67,12 @@ def test_busy_room_recall_precision_and_centre_error():
     assert len(video.truth) >= 200 and video.c.fps == 60 and video.people and video.rects and video.switches
     hits, statuses = detect(video)
     sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
-    # Measured on this video: recall 0.952 (199/209), precision 0.961 (199/207), median
-    # centre error 0.06 px (the goal is 0.975 for both). On the dev seeds 1-2 the
-    # misses were mostly pulses within ~15 px of a rectangle's edge that appeared or
-    # vanished a few frames before (beside_large, changed_region) or in the guard after a
-    # light switch; the false hits, edges of content not yet learned.
-    assert sc.recall >= 0.93 and sc.precision >= 0.94, sc.line()
+    # Measured on this video: recall 0.947 (198/209), precision 1.000 (198/198), median
+    # centre error 0.06 px (the goal is 0.975 for both); before the noise-tail
+    # map 0.952 / 0.961. The misses are mostly pulses within ~15 px of a rectangle's
+    # edge that appeared or vanished a few frames before (beside_large, changed_region)
+    # or in the guard after a light switch.
+    assert sc.recall >= 0.93 and sc.precision >= 0.98, sc.line()
     assert sc.median_error_px <= 0.5, sc.line()
     assert not any(statuses[h.onset_index] == "duplicate" for h in hits)
 
