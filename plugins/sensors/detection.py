@@ -43,7 +43,7 @@ import numpy as np
 from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
 from .change_mask import ChangeMask
-from .noise_tail import NoiseTailMap, NoiseTailMeter
+from .noise_tail import DarkExceedances, NoiseTailMap, NoiseTailMeter
 from .order_stats import median
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
 from .spot_shape import SpotShape
@@ -85,6 +85,7 @@ class SpotDetector(SpotShape):
         self._change = ChangeMask(lag=self.config.change_lag_frames)  # large regions changing: people, content
         self.noise_tail = NoiseTailMeter()  # heavier-tailed noise (a re-encoded video) raises k_peak ...
         self.noise_map = NoiseTailMap()  # ... and so does, locally, a spread that lags changed content
+        self._dark = DarkExceedances()
         self._pix_ratio = 2.0  # raw pixel sigma / filtered sigma (2 for MJPG noise, 3 for white): measured at warm-up
 
     # -- public -------------------------------------------------------------
@@ -205,9 +206,10 @@ class SpotDetector(SpotShape):
             self._prev_spots = []
             return Detections(status="suppressed", reason=reason or self._guard_reason + " (settling)", frame_index=frame.index, gain=gain)
 
+        below = self._dark(loc if changed else resid, bg.var)
         if not changed:
-            self.noise_tail.add(resid, bg.var)
-        self.noise_map.add(loc if changed else resid, bg.var)
+            self.noise_tail.add(below)
+        self.noise_map.add(below)
         spots: list[Spot] = []
         rejected: list[Candidate] = []
         if n_cand:

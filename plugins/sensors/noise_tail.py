@@ -33,6 +33,32 @@ MAP_FRAMES = 60.0  # the map's memory (exponential, in frames)
 CONFIDENCE = 0.1  # the map uses the rate's lower 90 % bound: a cell's few chance counts raise nothing
 
 
+class DarkExceedances:
+    """On the grid: where the filtered residual (grey levels) lies below -Z x the
+    learned spread. Read by the meter and the map. The spread changes slowly, so
+    its grid threshold is refreshed every ``REFRESH`` frames (a strided copy of
+    the variance costs as much as the comparison)."""
+
+    REFRESH = 8
+
+    def __init__(self) -> None:
+        self._thr: np.ndarray | None = None
+        self._age = 0
+
+    def __call__(self, resid: np.ndarray, var: np.ndarray) -> np.ndarray:
+        if self._thr is None or self._age >= self.REFRESH or self._thr.shape != resid[GRID].shape:
+            self._thr = np.ascontiguousarray(var[GRID]) * np.float32(-(Z * Z))
+            self._age = 0
+        self._age += 1
+        r = np.ascontiguousarray(resid[GRID])
+        return r * np.abs(r) < self._thr
+
+
+def dark_exceedances(resid: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """``DarkExceedances`` of one frame, the spread read afresh."""
+    return DarkExceedances()(resid, var)
+
+
 class NoiseTailMeter:
     """Counts dark-side exceedances; ``factor`` is 1 until ``MIN_SAMPLES`` are in."""
 
@@ -41,11 +67,10 @@ class NoiseTailMeter:
         self.below = 0
         self.factor = 1.0
 
-    def add(self, resid: np.ndarray, var: np.ndarray) -> None:
-        """``resid``: the frame's filtered residual (grey levels); ``var``: its learned variance."""
-        r, v = resid[GRID], var[GRID]
-        self.samples += r.size
-        self.below += int(np.count_nonzero(r * np.abs(r) < -(Z * Z) * v))
+    def add(self, below: np.ndarray) -> None:
+        """``below``: ``dark_exceedances`` of one frame."""
+        self.samples += below.size
+        self.below += int(np.count_nonzero(below))
         if self.samples >= MIN_SAMPLES:
             self.factor = factor_for(self.below / self.samples)
 
@@ -70,29 +95,38 @@ class NoiseTailMap:
     def __init__(self) -> None:
         self._below: np.ndarray | None = None  # exponentially weighted counts per cell
         self._n: np.ndarray | None = None
-        self.factors: np.ndarray | None = None  # per cell, >= 1
+        self._factors: np.ndarray | None = None
         self._cell_px = (CELL[0] * 4, CELL[1] * 4)
 
-    def add(self, resid: np.ndarray, var: np.ndarray) -> None:
-        r, v = resid[GRID], var[GRID]
-        cy, cx = r.shape[0] // CELL[0], r.shape[1] // CELL[1]
+    def add(self, below: np.ndarray) -> None:
+        """``below``: ``dark_exceedances`` of one frame."""
+        cy, cx = below.shape[0] // CELL[0], below.shape[1] // CELL[1]
         if cy == 0 or cx == 0:
             return
-        r, v = r[: cy * CELL[0], : cx * CELL[1]], v[: cy * CELL[0], : cx * CELL[1]]
-        below = (r * np.abs(r) < -(Z * Z) * v).reshape(cy, CELL[0], cx, CELL[1]).sum(axis=(1, 3))
+        # exceedances are rare: count them where they are (~5x cheaper than summing the cells)
+        iy, ix = np.divmod(np.flatnonzero(below), below.shape[1])
+        inside = (iy < cy * CELL[0]) & (ix < cx * CELL[1])  # (a ragged edge of the grid is left out)
+        counts = np.bincount((iy[inside] // CELL[0]) * cx + ix[inside] // CELL[1], minlength=cy * cx).reshape(cy, cx)
         a = 1.0 / MAP_FRAMES
-        if self._below is None or self._below.shape != below.shape:
-            self._below = np.zeros(below.shape)
-            self._n = np.zeros(below.shape)
-        self._below += a * (below - self._below)
+        if self._below is None or self._below.shape != counts.shape:
+            self._below = np.zeros(counts.shape)
+            self._n = np.zeros(counts.shape)
+        self._below += a * (counts - self._below)
         self._n += a * (CELL[0] * CELL[1] - self._n)
-        k, n = self._below * MAP_FRAMES, self._n * MAP_FRAMES  # counts and samples in the memory
-        lower = np.where(k > 0, gammaincinv(np.maximum(k, 1e-9), CONFIDENCE), 0.0) / np.maximum(n, 1.0)
-        f = np.ones_like(lower)
-        hot = lower > REFERENCE_RATE
-        if hot.any():
-            f[hot] = np.minimum(MAX_FACTOR, ndtri(1.0 - REFERENCE_RATE) / ndtri(1.0 - np.minimum(lower[hot], 0.4)))
-        self.factors = f
+        self._factors = None  # computed when a candidate asks (most frames have none)
+
+    @property
+    def factors(self) -> np.ndarray | None:
+        """Per cell, >= 1 (None before the first frame)."""
+        if self._factors is None and self._below is not None:
+            k, n = self._below * MAP_FRAMES, self._n * MAP_FRAMES  # counts and samples in the memory
+            lower = np.where(k > 0, gammaincinv(np.maximum(k, 1e-9), CONFIDENCE), 0.0) / np.maximum(n, 1.0)
+            f = np.ones_like(lower)
+            hot = lower > REFERENCE_RATE
+            if hot.any():
+                f[hot] = np.minimum(MAX_FACTOR, ndtri(1.0 - REFERENCE_RATE) / ndtri(1.0 - np.minimum(lower[hot], 0.4)))
+            self._factors = f
+        return self._factors
 
     def factor_at(self, x: float, y: float) -> float:
         f = self.factors

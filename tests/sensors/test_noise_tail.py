@@ -18,7 +18,7 @@ from scipy.special import ndtri
 
 from sensors import noise_tail
 from sensors.commands.detect import detect_video
-from sensors.noise_tail import NoiseTailMeter, factor_for
+from sensors.noise_tail import NoiseTailMeter, dark_exceedances, factor_for
 from sensors.pulse_scoring import score
 from sensors.synthetic_room import RoomVideo
 
@@ -39,7 +39,7 @@ def _feed(draw, frames=30, shape=(480, 640), sd=0.7, seed=0):
     m = NoiseTailMeter()
     var = np.full(shape, sd * sd, np.float32)
     for _ in range(frames):
-        m.add(draw(rng, shape, sd).astype(np.float32), var)
+        m.add(dark_exceedances(draw(rng, shape, sd).astype(np.float32), var))
     return m
 
 
@@ -77,8 +77,10 @@ def test_a_re_encoded_plain_room_video_through_platform_detect(tmp_path):
     meter precision was 0.92 on such a video (seed 31: 18 noise blobs)."""
     video = RoomVideo("plain", 2)
     path = video.write_video(tmp_path / "plain_reencoded.avi")
-    rows = detect_video(path)
+    noise = {}
+    rows = detect_video(path, noise=noise)
     sc = score(video.truth, [(r["frame"], r["x"], r["y"]) for r in rows])
+    assert noise["rate"] > 3 * noise_tail.REFERENCE_RATE and noise["factor"] > 1.08, noise  # the meter saw it
     assert len(video.truth) >= 195
     assert sc.recall >= 0.975 and sc.precision >= 0.975, sc.line()
     assert sc.median_error_px <= 0.5, sc.line()
@@ -96,7 +98,7 @@ def _map_after(frames, inflate_cells=(), factor_sd=1.6, seed=1):
     for i, j in inflate_cells:  # 60 x 80 px cells
         scale[i * 60:(i + 1) * 60, j * 80:(j + 1) * 80] = factor_sd
     for _ in range(frames):
-        m.add((rng.normal(0.0, sd, (480, 640)) * scale).astype(np.float32), var)
+        m.add(dark_exceedances((rng.normal(0.0, sd, (480, 640)) * scale).astype(np.float32), var))
     return m
 
 
@@ -126,5 +128,5 @@ def test_map_forgets_once_the_spread_is_learned_again():
     rng = np.random.default_rng(5)
     var = np.full((480, 640), 0.49, np.float32)
     for _ in range(int(6 * MAP_FRAMES)):
-        m.add(rng.normal(0.0, 0.7, (480, 640)).astype(np.float32), var)
+        m.add(dark_exceedances(rng.normal(0.0, 0.7, (480, 640)).astype(np.float32), var))
     assert m.factors[0, 0] == 1.0

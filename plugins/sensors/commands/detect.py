@@ -21,8 +21,10 @@ PRIME_FRAMES = 15  # frames whose median and MAD seed the background
 COLUMNS = ["t", "x", "y", "frame", "n_frames", "x_cam", "y_cam", "peak", "sigma_score", "uncertainty_px", "streak", "held"]
 
 
-def detect_video(video: str | Path, homography=None, fps: float | None = None, detector: dict | None = None):
-    """Hits of a video file -> list of row dicts (columns ``COLUMNS``)."""
+def detect_video(video: str | Path, homography=None, fps: float | None = None, detector: dict | None = None,
+                 noise: dict | None = None):
+    """Hits of a video file -> list of row dicts (columns ``COLUMNS``). ``noise``, if
+    given, receives what the detector read of the video's noise tail."""
     from ..camera import CameraSource
     from ..pipeline import LaserPipeline
 
@@ -68,6 +70,9 @@ def detect_video(video: str | Path, homography=None, fps: float | None = None, d
             frame = dataclasses.replace(frame, t_arrival_ns=t_rel)
             hits.extend(pipe.process(frame))
         hits.extend(pipe.flush())
+        if noise is not None:
+            tail = pipe.detector.noise_tail
+            noise.update(rate=tail.rate, factor=tail.factor, samples=tail.samples)
     # Hits are emitted at their onset and completed in place (n_frames, held)
     # while their pulse lasts: write them once the video is done.
     rows = [row(h) for h in hits]
@@ -82,13 +87,20 @@ def run(args) -> int:
     if args.fps is not None and not (0 < args.fps <= 2000):
         raise BadInput(f"--fps {args.fps}: must be a frame rate in (0, 2000]")
     det = {} if args.k_sigma is None else {"k_sigma": args.k_sigma}
-    rows = detect_video(args.video, args.homography, args.fps, det)
+    noise: dict = {}
+    rows = detect_video(args.video, args.homography, args.fps, det, noise)
     with out.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         w.writerows(rows)
     units = "projector px" if args.homography else "camera px"
     print(f"{len(rows)} hits -> {out} ({units})")
+    if noise.get("factor", 1.0) > 1.0:
+        from ..noise_tail import REFERENCE_RATE, Z
+        # a researcher should know when the video's noise, not the laser, set the bar
+        print(f"noise: the residual fell below -{Z:g} sigma {noise['rate']:.1e} of the time (a camera's own MJPG "
+              f"stream: ~{REFERENCE_RATE:.0e}); spot thresholds raised x{noise['factor']:.2f} "
+              "(a video compressed twice? dim pulses near 6 sigma may be missed)")
     return 0
 
 
