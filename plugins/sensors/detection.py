@@ -136,6 +136,12 @@ class SpotDetector(SpotShape):
         self._last_gain = 1.0
         self._shape = mean.shape
 
+    def _read_noise_tail(self, resid: np.ndarray, changed: bool) -> None:
+        below = self._dark(resid, self._bg.var)
+        if not changed:  # the whole video's reading: quiet frames only
+            self.noise_tail.add(below)
+        self.noise_map.add(below)
+
     def tail_factor(self, x: float, y: float) -> float:
         """How much the acceptance thresholds rise at (x, y) for the noise's measured tail."""
         return max(self.noise_tail.factor, self.noise_map.factor_at(x, y))
@@ -206,10 +212,7 @@ class SpotDetector(SpotShape):
             self._prev_spots = []
             return Detections(status="suppressed", reason=reason or self._guard_reason + " (settling)", frame_index=frame.index, gain=gain)
 
-        below = self._dark(loc if changed else resid, bg.var)
-        if not changed:
-            self.noise_tail.add(below)
-        self.noise_map.add(below)
+        self._read_noise_tail(loc if changed else resid, changed)
         spots: list[Spot] = []
         rejected: list[Candidate] = []
         if n_cand:

@@ -78,10 +78,8 @@ class SpotShape:
         # person lingering there may have inflated it)
         sd_pix = float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio
         spread = 1.4826 * float(median(np.abs(ring - m)))
-        # JPEG (MJPG cameras, a video re-encoded once more) rings around a bright
-        # dot in proportion to its contrast: the ring may carry that much on top
-        # of the noise (measured 0.02-0.03 of the peak; with the noise bound
-        # alone a video written once more lost 3 % of its bright dots here).
+        # JPEG rings round a bright dot in proportion to its contrast (0.02-0.03 of the
+        # peak): allowed on top of the noise (a re-encoded video lost 3 % of its dots here)
         ringing = cfg.jpeg_ringing * top
         if spread > float(np.hypot(cfg.k_structure * sd_pix, ringing)) and not spot.saturated:
             return Reject.LOCAL_CHANGE
