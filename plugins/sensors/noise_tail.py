@@ -96,7 +96,7 @@ class NoiseTailMap:
         self._below: np.ndarray | None = None  # exponentially weighted counts per cell
         self._n: np.ndarray | None = None
         self._factors: np.ndarray | None = None
-        self._cell_px = (CELL[0] * 4, CELL[1] * 4)
+        self._cell_px = (CELL[0] * GRID[0].step, CELL[1] * GRID[1].step)
 
     def add(self, below: np.ndarray) -> None:
         """``below``: ``dark_exceedances`` of one frame."""
@@ -121,11 +121,7 @@ class NoiseTailMap:
         if self._factors is None and self._below is not None:
             k, n = self._below * MAP_FRAMES, self._n * MAP_FRAMES  # counts and samples in the memory
             lower = np.where(k > 0, gammaincinv(np.maximum(k, 1e-9), CONFIDENCE), 0.0) / np.maximum(n, 1.0)
-            f = np.ones_like(lower)
-            hot = lower > REFERENCE_RATE
-            if hot.any():
-                f[hot] = np.minimum(MAX_FACTOR, ndtri(1.0 - REFERENCE_RATE) / ndtri(1.0 - np.minimum(lower[hot], 0.4)))
-            self._factors = f
+            self._factors = factors_for(lower)
         return self._factors
 
     def factor_at(self, x: float, y: float) -> float:
@@ -137,9 +133,18 @@ class NoiseTailMap:
         return float(f[i, j])
 
 
+def factors_for(rates: np.ndarray) -> np.ndarray:
+    """Threshold factors for measured exceedance rates below -Z: the ratio of the
+    Gaussian levels whose tail has the reference rate and the measured rate
+    (1 at or below the reference, or for NaN; at most ``MAX_FACTOR``)."""
+    rates = np.asarray(rates, float)
+    hot = rates > REFERENCE_RATE
+    f = np.ones_like(rates)
+    if hot.any():
+        f[hot] = np.minimum(MAX_FACTOR, ndtri(1.0 - REFERENCE_RATE) / ndtri(1.0 - np.minimum(rates[hot], 0.4)))
+    return f
+
+
 def factor_for(rate: float) -> float:
-    """Threshold factor for a measured exceedance rate below -Z: the ratio of the
-    Gaussian levels whose tail has the reference rate and the measured rate."""
-    if not rate > REFERENCE_RATE:
-        return 1.0
-    return float(min(MAX_FACTOR, ndtri(1.0 - REFERENCE_RATE) / ndtri(1.0 - min(rate, 0.4))))
+    """``factors_for`` of one rate."""
+    return float(factors_for(np.array([rate]))[0])
