@@ -45,6 +45,7 @@ from .frames import Frame, exposure_midpoint_ns
 from .change_mask import ChangeMask
 from .noise_tail import DarkExceedances, NoiseTailMap, NoiseTailMeter
 from .order_stats import median
+from .spread import pooled_floor
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
 from .spot_shape import SpotShape
 
@@ -56,6 +57,7 @@ class _Background:
     excess: np.ndarray  # float32 threshold on the excess: max(k sigma, floor)
     n: int = 0
     neg_excess: np.ndarray | None = None  # -excess, kept with it (the darkening test reads it every frame)
+    var_eff: np.ndarray | None = None  # the variance the thresholds use (``spread.pooled_floor``)
 
 
 class SpotDetector(SpotShape):
@@ -94,8 +96,10 @@ class SpotDetector(SpotShape):
     def k_scale(self) -> float:
         """The thresholds are set for MJPG-decoded noise, which the 3x3 filter cuts
         only ~1.9-2.1x; white sensor noise it cuts 3x, so a dot scores ~1.5x higher
-        against the same pixel noise and the thresholds scale up by 1.35x
-        (k_sigma 4.5 -> 6.1, k_peak 5.5 -> 7.4), keeping noise out at no cost."""
+        against the same pixel noise and the thresholds scale up by 1.25x
+        (k_sigma 4.5 -> 5.6, k_peak 5.5 -> 6.9), keeping noise out (none in 10
+        minutes of white noise with a walking blob and flicker) while a 6-sigma
+        dot is still found (1.35 lost 9 % of them once the spread was pooled)."""
         return self._k_scale
 
     @property
@@ -106,7 +110,7 @@ class SpotDetector(SpotShape):
     def _pix_ratio(self, value: float) -> None:
         # k_scale is read a dozen times per candidate: computed once here
         self._ratio = float(value)
-        self._k_scale = float(np.clip(self._ratio / 2.1, 1.0, 1.35))
+        self._k_scale = float(np.clip(self._ratio / 2.1, 1.0, 1.25))
 
     def reset(self) -> None:
         self._bg = None
@@ -137,7 +141,7 @@ class SpotDetector(SpotShape):
         self._shape = mean.shape
 
     def _read_noise_tail(self, resid: np.ndarray, changed: bool) -> None:
-        below = self._dark(resid, self._bg.var)
+        below = self._dark(resid, self._bg.var_eff)
         if not changed:  # the whole video's reading: quiet frames only
             self.noise_tail.add(below)
         self.noise_map.add(below)
@@ -286,7 +290,11 @@ class SpotDetector(SpotShape):
         cfg = self.config
         bg = self._bg
         # OpenCV ops write into the row-strided view in place (~2x numpy's speed here).
-        sd = cv2.sqrt(cv2.max(bg.var[rows], cfg.min_spread_dn**2))
+        eff = pooled_floor(bg.var, rows)
+        if bg.var_eff is None or bg.var_eff.shape != bg.var.shape:
+            bg.var_eff = np.empty_like(bg.var)
+        bg.var_eff[rows] = eff
+        sd = cv2.sqrt(cv2.max(eff, cfg.min_spread_dn**2))
         cv2.max(cv2.multiply(sd, cfg.k_sigma * self.k_scale), cfg.floor_dn, dst=bg.excess[rows])
         if bg.neg_excess is None or bg.neg_excess.shape != bg.excess.shape:
             bg.neg_excess = np.negative(bg.excess)

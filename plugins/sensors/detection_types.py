@@ -28,7 +28,7 @@ class DetectorConfig:
     max_spot_area: int = 1500  # px above the low threshold; larger = not a laser
     max_spot_extent_px: int = 90  # width/height limit (a 40 px recoil streak fits)
     min_spot_area: int = 1
-    large_margin_px: int = 12  # small components this close to a large one are rejected
+    large_margin_px: int = 6  # small components this close to a large one are rejected (12 lost pulses 13-17 px from fresh content's edge)
     gain_jump: float = 0.12  # relative global gain change in one frame that trips the guard
     max_bright_fraction: float = 0.25  # fraction of candidate pixels that trips the guard
     k_isolation: float = 3.0  # a spot must be compact at this lower threshold (sigmas) ...

@@ -4,7 +4,7 @@ The detector's acceptance threshold (``k_peak``) was set on MJPG-decoded
 noise as a webcam delivers it, compressed once. A video that was decoded and
 compressed again (a recorder writing a camera's MJPG stream to a file) has a
 heavier tail: its 3x3-filtered residual falls below -4 sigma ~10x as often
-(measured 3e-4 against 3e-5), and noise blobs then clear ``k_peak`` every
+(measured 4.5e-4 against 4.0e-5), and noise blobs then clear ``k_peak`` every
 few dozen frames. A laser only adds light, so the residual's *negative* tail
 measures the noise alone, pulses or not; the noise being symmetric, its
 positive tail is the same. The meter counts, on quiet frames (no change, no
@@ -15,7 +15,7 @@ further than the reference noise the tail reaches: the factor by which the
 acceptance thresholds rise (1 for noise like the reference, at most
 ``MAX_FACTOR``). The reference rate is what the same reading gives on
 once-compressed MJPG video (it includes the scatter of the per-pixel spread
-estimate itself, which the thresholds were tuned with).
+estimate itself, which ``spread.pooled_floor`` keeps small).
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import gammaincinv, ndtri
 
-Z = 4.5  # level (in learned sigmas) whose exceedance rate is counted
-REFERENCE_RATE = 5.0e-5  # rate below -Z on once-compressed MJPG video: measured 3.9-4.6e-5 (plain, shooting, busy room)
+Z = 4.0  # level (in learned sigmas) whose exceedance rate is counted
+REFERENCE_RATE = 5.0e-5  # rate below -Z on once-compressed MJPG video: measured 4.0-5.1e-5 (plain, shooting, busy room; Gaussian 3.2e-5)
 MIN_SAMPLES = 400_000  # samples before the reading is used (~21 quiet frames of 640x480 on the grid)
 MAX_FACTOR = 1.3
 GRID = (slice(2, None, 4), slice(2, None, 4))  # every 4th pixel each way: past the 3x3 filter's reach
@@ -86,7 +86,8 @@ class NoiseTailMap:
     room light switched on) the learned spread lags the picture: measured on a
     busy room, the local residual fell below -4.5 learned sigmas 3.4e-3 of the
     time inside recently changed content and 2.2e-3 in the 1.5 s after a light
-    switch, against 5e-5 elsewhere; noise blobs there made most of the room's
+    switch, against 5e-5 elsewhere (per-pixel spread, before ``spread``'s
+    pooled floor); noise blobs there made most of the room's
     false hits. A cell's factor comes from its rate's lower confidence bound
     (Poisson), so a calm cell stays at 1 and a cell with a real excess rises
     within ~10 frames. Guarded frames (the light switch itself) are not counted.

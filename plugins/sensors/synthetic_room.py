@@ -66,6 +66,7 @@ class RoomConditions:
     light_switches: int = 0  # light on/off events spread over the video
     duplicate_rate: float = 0.0
     upside_down: bool = False
+    screen_floor_dn: float = 8.0  # the screen's level with the projector dark (content cannot go below it)
     specks_per_frame: float = 0.3  # isolated hot pixels (single-pixel, single-frame)
 
     @property
@@ -387,6 +388,9 @@ class RoomVideo:
         for r in self.rects:
             if r.t_on <= tm < r.t_off:
                 img[r.y0:r.y1, r.x0:r.x1] += r.delta
+        if self.rects:
+            # a projector only adds light: darker content leaves the unlit screen, not black
+            np.maximum(img, np.float32(c.screen_floor_dn), out=img)
         for p in self.people:
             self._draw_person(img, p, tm)
         for p in self.pulses:

@@ -45,14 +45,14 @@ def _feed(draw, frames=30, shape=(480, 640), sd=0.7, seed=0):
 
 def test_gaussian_noise_reads_its_own_tail_and_keeps_the_thresholds():
     m = _feed(lambda rng, shape, sd: rng.normal(0.0, sd, shape))
-    expected = 0.5 * erfc(noise_tail.Z / sqrt(2))  # 3.4e-6 below -4.5 sigma
+    expected = 0.5 * erfc(noise_tail.Z / sqrt(2))  # 3.2e-5 below -4 sigma
     assert m.samples >= noise_tail.MIN_SAMPLES
     assert m.rate < 5 * expected  # (a count of ~2 in 576k samples)
     assert m.factor == 1.0
 
 
 def test_laplacian_noise_of_the_same_spread_reads_its_analytic_tail_and_raises_them():
-    # Laplace(b) has sd b*sqrt(2) and P(x < -z sd) = exp(-z sqrt(2)) / 2: 8.6e-4 at 4.5 sd
+    # Laplace(b) has sd b*sqrt(2) and P(x < -z sd) = exp(-z sqrt(2)) / 2: 1.7e-3 at 4 sd
     m = _feed(lambda rng, shape, sd: rng.laplace(0.0, sd / np.sqrt(2), shape))
     expected = 0.5 * np.exp(-noise_tail.Z * np.sqrt(2))
     assert m.rate == pytest.approx(expected, rel=0.1)

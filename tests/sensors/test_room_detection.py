@@ -44,8 +44,9 @@ def test_room_video_recall_precision_and_centre_error(condition, seed):
     hits, _ = detect(video)
     sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
     # The goal is 0.975 for both. Measured on these seeds (see the report in
-    # sensors/README.md): plain 1.000 / 0.971, shooting 0.965 / 0.941, upside down
-    # 0.980 / 0.975; what is left is noise blobs at threshold and single-frame
+    # sensors/README.md): plain 1.000 / 0.985, shooting 0.965 / 0.955, upside down
+    # 0.975 / 0.975 (plain 1.000 / 0.971 and shooting 0.965 / 0.941 before the
+    # pooled spread); what is left is noise blobs at threshold and single-frame
     # uniform smears whose start cannot be told. These bounds hold what is reached.
     assert sc.recall >= 0.95 and sc.precision >= 0.93, sc.line()
     assert sc.median_error_px <= 0.5, sc.line()
@@ -67,12 +68,12 @@ def test_busy_room_recall_precision_and_centre_error():
     assert len(video.truth) >= 200 and video.c.fps == 60 and video.people and video.rects and video.switches
     hits, statuses = detect(video)
     sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
-    # Measured on this video: recall 0.947 (198/209), precision 1.000 (198/198), median
-    # centre error 0.06 px (the goal is 0.975 for both); before the noise-tail
-    # map 0.952 / 0.961. The misses are mostly pulses within ~15 px of a rectangle's
-    # edge that appeared or vanished a few frames before (beside_large, changed_region)
-    # or in the guard after a light switch.
-    assert sc.recall >= 0.93 and sc.precision >= 0.98, sc.line()
+    # Measured on this video: recall 0.967 (202/209), precision 1.000 (202/202), median
+    # centre error 0.06 px (the goal is 0.975 for both); 0.947 / 1.000 with a
+    # 12 px beside-large margin, 0.952 / 0.961 before the noise-tail map. The misses
+    # are mostly pulses near the edge of content that appeared or vanished a few
+    # frames before (beside_large, changed_region) or in the guard after a light switch.
+    assert sc.recall >= 0.95 and sc.precision >= 0.98, sc.line()
     assert sc.median_error_px <= 0.5, sc.line()
     assert not any(statuses[h.onset_index] == "duplicate" for h in hits)
 
