@@ -231,7 +231,9 @@ class SpotDetector(SpotShape):
         self._update_background(filt, gain, cfg.alpha, spots)
         self._change.relearn(bg.mean, filt, gain, cfg.relearn_alpha, spots, cfg.exclusion_px)
         self._prev_spots = spots
-        return Detections(spots, frame_index=frame.index, gain=gain, rejected=rejected)
+        out = Detections(spots, frame_index=frame.index, gain=gain, rejected=rejected)
+        out.confirms = self._confirms_in(resid)
+        return out
 
     def _check_frame(self, img: np.ndarray, index: int) -> None:
         """A frame the detector can compare with what it learned, or a clear error."""
@@ -460,6 +462,7 @@ class SpotDetector(SpotShape):
             if not self._is_new(gain, loc, gx - xa, gy - ya, sub_lab, spot):
                 reject(i, Reject.STATIC, score, (spot.x, spot.y))
                 continue
+            spot.confirmed = self._confirmed(spot)
             spots.append(spot)
         return spots
 

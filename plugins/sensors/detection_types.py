@@ -57,6 +57,11 @@ class DetectorConfig:
     new_fraction: float = 0.5  # a spot not continuing one must have risen by this fraction of its excess since the last exposure
     continue_px: float = 8.0  # a spot this close to one of the last exposure continues it
     max_rejected: int = 40  # rejected candidates kept per frame (for the audit trail)
+    # Noise blobs at threshold are single-frame and independent from frame to frame;
+    # a weak laser onset (a pulse that began late in the exposure, a dim one) has
+    # light in the exposure before or after it.
+    k_confirm: float = 6.0  # an onset scoring below this needs light at its centre in an adjacent exposure ...
+    k_support: float = 2.0  # ... of this many sigmas (3x3-filtered residual at the centre pixel)
 
     @classmethod
     def from_dict(cls, values: dict | None, where: str = "detector settings") -> "DetectorConfig":
@@ -108,6 +113,7 @@ class Spot:
     axis: tuple[float, float] = (1.0, 0.0)  # unit vector of the major axis
     width_px: float = 0.0  # sigma across the major axis (the PSF's, for a round dot)
     ambiguous: bool = False  # a streak whose two ends are about equally bright (a uniform smear)
+    confirmed: bool = True  # False: a weak onset with no light there in the last exposure (the latch waits a frame)
 
     def distance_to(self, x: float, y: float) -> float:
         """Distance from a point to this spot (to the segment, for a streak)."""
@@ -134,8 +140,10 @@ class Reject:
     OUTSIDE_MASK = "outside_mask"  # outside the projection
     STATIC = "static"  # as bright in the previous exposure, where it was no spot: part of the picture (a ghost), not an onset
     CHANGED_REGION = "changed_region"  # in or beside a large region that is changing (a person walking, content moved or switched), or on the edge of changed content not yet learned
+    UNCONFIRMED = "unconfirmed"  # a weak onset (below k_confirm) with no light in the exposure before or after it: a noise blob
 
-    ALL = (WEAK, SPECK, TOO_LARGE, BESIDE_LARGE, TOO_WIDE, RING, LOCAL_CHANGE, OUTSIDE_MASK, STATIC, CHANGED_REGION)
+    ALL = (WEAK, SPECK, TOO_LARGE, BESIDE_LARGE, TOO_WIDE, RING, LOCAL_CHANGE, OUTSIDE_MASK, STATIC, CHANGED_REGION,
+           UNCONFIRMED)
 
 
 @dataclass
@@ -167,3 +175,6 @@ class Detections(list):
         self.frame_index = frame_index
         self.gain = gain
         self.rejected: list[Candidate] = list(rejected or [])
+        # (x, y) -> whether this exposure has light at that pixel (``k_support``; set by
+        # the detector on searched frames: the latch confirms a weak onset with it)
+        self.confirms = None

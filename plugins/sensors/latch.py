@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .detection import Detections, Spot
+from .detection import Candidate, Detections, Reject, Spot
 from .frames import Frame, exposure_midpoint_ns
 
 
@@ -102,6 +102,7 @@ class _Track:
     dark: int = 0
     emitted: bool = False
     pending: bool = False  # an ambiguous streak waiting one frame for its direction
+    provisional: bool = False  # a weak onset waiting one exposure for light that confirms it
     hit: "Hit | None" = None  # the emitted hit, updated in place while the pulse lasts
     obs: list = field(default_factory=list)
     lead: list | None = None  # segments ((x0, y0), (x1, y1)) along which a smear may reappear next frame
@@ -144,8 +145,10 @@ class HitLatch:
                     best, best_d = s, d
             if best is not None:
                 unmatched.remove(best)
+                tr.provisional = False
                 if tr.pending:
                     self._orient(tr, best)
+                if tr.pending or (cfg.emit == "onset" and not tr.emitted):
                     hits.append(self._emit(tr))
                 x, y = _leading_point(best, tr.last_x, tr.last_y)
                 near = (best.x, best.y) if (x, y) == best.other_end else (best.other_end or (best.x, best.y))
@@ -157,15 +160,18 @@ class HitLatch:
                     tr.obs.append((t_mid, x, y, best.position_sd_px))
             elif seen:
                 tr.dark += 1
+                if tr.provisional:
+                    self._confirm(tr, spots)
         for s in unmatched:
             far = s.other_end or (s.x, s.y)
             tr = _Track(first=s, first_frame=frame, last_x=far[0], last_y=far[1], last_index=frame.index,
                         obs=[(t_mid, s.x, s.y, s.position_sd_px)], lead=self._lead(s, (s.x, s.y), far, frame))
             self._tracks.append(tr)
+            tr.provisional = not s.confirmed
             if cfg.emit == "onset":
                 if (s.is_streak and s.ambiguous) or (not s.is_streak and s.motion_px >= cfg.smear_px):
                     tr.pending = True
-                else:
+                elif not tr.provisional:
                     hits.append(self._emit(tr))
         keep = []
         for tr in self._tracks:
@@ -178,7 +184,7 @@ class HitLatch:
                 elif cfg.emit == "pulse_end" and not tr.emitted:
                     hits.append(self._emit(tr, held=True))
             if tr.dark >= (cfg.held_gap_frames if tr.n_frames >= cfg.hold_frames else cfg.gap_frames):
-                if not tr.emitted:  # a pending streak that did not continue, or pulse_end
+                if not tr.emitted and not tr.provisional:  # a pending streak that did not continue, or pulse_end
                     hits.append(self._emit(tr))
                 continue
             keep.append(tr)
@@ -187,7 +193,7 @@ class HitLatch:
 
     def flush(self) -> list[Hit]:
         """Emit every pulse still open (end of a recording)."""
-        hits = [self._emit(tr) for tr in self._tracks if not tr.emitted]
+        hits = [self._emit(tr) for tr in self._tracks if not tr.emitted and not tr.provisional]
         self._tracks = []
         return sorted(hits, key=lambda h: h.t_onset_ns)
 
@@ -241,6 +247,20 @@ class HitLatch:
         if self.config.emit == "onset":
             tr.hit = hit
         return hit
+
+    def _confirm(self, tr: _Track, dets) -> None:
+        """A weak onset that no spot continued: a hit if this exposure still has
+        light at its centre (a pulse split over two exposures, each too dim to be
+        a spot), else a noise blob: dropped, and reported as a rejected candidate."""
+        s = tr.first
+        confirms = getattr(dets, "confirms", None)
+        if confirms is not None and confirms(s.x, s.y):
+            tr.provisional = False
+            return
+        rejected = getattr(dets, "rejected", None)
+        if rejected is not None:
+            rejected.append(Candidate(exposure_midpoint_ns(tr.first_frame), s.x, s.y, Reject.UNCONFIRMED,
+                                      round(s.sigma_score, 2), tr.first_frame.index))
 
     @staticmethod
     def _orient(tr: _Track, cont: Spot) -> None:

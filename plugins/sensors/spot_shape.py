@@ -34,6 +34,32 @@ class SpotShape:
                 return True
         return False
 
+    def _confirmed(self, spot: Spot) -> bool:
+        """Whether an onset needs no second look: it scores above ``k_confirm``, continues
+        a spot of the last exposure, or that exposure already had light at its centre
+        (a pulse that began in it too dim to be a spot). Else the latch waits for the
+        next exposure (``Detections.support``)."""
+        cfg = self.config
+        # (not raised with the noise tail: where k_peak rose, its rise already did this job)
+        if spot.sigma_score >= cfg.k_confirm * self.k_scale:
+            return True
+        if len(self._history) < 2 or any(p.distance_to(spot.x, spot.y) <= cfg.continue_px for p in self._prev_spots):
+            return True
+        _, g_then, then = self._history[-2]
+        return self._excess_sigmas(then, g_then, spot.x, spot.y) >= cfg.k_support
+
+    def _excess_sigmas(self, filt, gain, x: float, y: float) -> float:
+        bg = self._bg
+        H, W = filt.shape
+        yi, xi = min(max(int(round(y)), 0), H - 1), min(max(int(round(x)), 0), W - 1)
+        return float(filt[yi, xi] - gain * bg.mean[yi, xi]) / float(np.sqrt(max(bg.var_eff[yi, xi], 1e-6)))
+
+    def _confirms_in(self, resid):
+        """(x, y) -> whether this exposure has ``k_support`` sigmas at that pixel
+        (``resid`` = filtered - gain x mean): the latch's second look at a weak onset."""
+        k = self.config.k_support
+        return lambda x, y: self._excess_sigmas(resid, 0.0, x, y) >= k
+
     def _not_a_spot(self, img, gain, level, spot: "Spot") -> str:
         """The shape tests: '' for a laser spot, else the ``Reject`` reason.
 

@@ -44,11 +44,12 @@ def test_room_video_recall_precision_and_centre_error(condition, seed):
     hits, _ = detect(video)
     sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
     # The issue's goal is 0.975 for both. Measured on these seeds (see the report in
-    # sensors/README.md): plain 1.000 / 0.985, shooting 0.965 / 0.955, upside down
-    # 0.975 / 0.975 (plain 1.000 / 0.971 and shooting 0.965 / 0.941 before the
-    # pooled spread); what is left is noise blobs at threshold and single-frame
-    # uniform smears whose start cannot be told. These bounds hold what is reached.
-    assert sc.recall >= 0.95 and sc.precision >= 0.93, sc.line()
+    # sensors/README.md): plain 1.000 / 0.990, shooting 0.960 / 0.974, upside down
+    # 0.975 / 0.980 (plain 1.000 / 0.971 and shooting 0.965 / 0.941 before the
+    # pooled spread and the weak-onset check); what is left is noise blobs at
+    # threshold, weak single-exposure pulses and single-frame uniform smears whose
+    # start cannot be told. These bounds hold what is reached.
+    assert sc.recall >= 0.95 and sc.precision >= 0.96, sc.line()
     assert sc.median_error_px <= 0.5, sc.line()
     if condition == "shooting":  # every kind really is in the video, and each is found
         assert set(sc.by_kind) == {"dot", "dim", "accelerating", "uniform", "held", "pair"}
@@ -279,11 +280,57 @@ def case_outside_mask():
     return reasons_near(d, 98.6, 250)
 
 
+def weak_onsets(second_frame_amplitude):
+    """Twelve dots just above k_peak (below k_confirm), each in one exposure, the next
+    exposure showing ``second_frame_amplitude`` of it there: (reasons near the dots,
+    [(onset frame, n hits) per dot the detector took for a spot])."""
+    from sensors.latch import HitLatch
+
+    scene, det, i = primed()
+    latch = HitLatch()
+    got, outcome = set(), []
+    for k in range(12):
+        x, amp = 80.0 + 40 * k, 8.0
+        frames = []
+        for a in (amp, amp * second_frame_amplitude, 0.0):
+            img = scene.background(i)
+            if a:
+                add_gaussian_spot(img, x, 200.0, a, 1.3)
+            frames.append(Frame(finish(img, 2.0), i, None, int(i * 1e9 / FPS), 1 / FPS))
+            i += 1
+        d0 = det.process(frames[0])
+        hits = latch.update(d0, frames[0])
+        weak = [s for s in d0 if not s.confirmed]
+        for f in frames[1:]:
+            d = det.process(f)
+            hits += latch.update(d, f)
+            got |= reasons_near(d, x, 200)
+        if weak:
+            outcome.append((frames[0].index, [h.onset_index for h in hits]))
+    return got, outcome
+
+
+def case_unconfirmed():
+    """A weak dot in one exposure with nothing there before or after (a noise blob's
+    signature): the latch waits one exposure, finds no light, and drops it ..."""
+    got, outcome = weak_onsets(0.0)
+    assert outcome and all(hits == [] for _, hits in outcome), outcome
+    return got
+
+
+def test_a_weak_onset_with_light_in_the_next_exposure_is_one_hit_at_its_onset():
+    """... while the same dot with half its light in the next exposure (a pulse split
+    over two, the second half too dim to be a spot) is a hit, stamped at its first frame."""
+    got, outcome = weak_onsets(0.5)
+    assert outcome and all(hits == [onset] for onset, hits in outcome), outcome
+    assert Reject.UNCONFIRMED not in got
+
+
 REJECTION_CASES = {
     Reject.SPECK: case_speck, Reject.TOO_WIDE: case_too_wide, Reject.WEAK: case_weak, Reject.RING: case_ring,
     Reject.TOO_LARGE: case_too_large, Reject.BESIDE_LARGE: case_beside_large,
     Reject.LOCAL_CHANGE: case_local_change, Reject.STATIC: case_static, Reject.OUTSIDE_MASK: case_outside_mask,
-    Reject.CHANGED_REGION: case_changed_region,
+    Reject.CHANGED_REGION: case_changed_region, Reject.UNCONFIRMED: case_unconfirmed,
 }
 
 
