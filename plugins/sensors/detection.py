@@ -45,7 +45,7 @@ from .frames import Frame, exposure_midpoint_ns
 from .change_mask import ChangeMask
 from .noise_tail import DarkExceedances, NoiseTailMap, NoiseTailMeter
 from .order_stats import median
-from .spread import pooled_floor
+from .spread import PooledSpread
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
 from .spot_shape import SpotShape
 
@@ -88,6 +88,7 @@ class SpotDetector(SpotShape):
         self.noise_tail = NoiseTailMeter()  # heavier-tailed noise (a re-encoded video) raises k_peak ...
         self.noise_map = NoiseTailMap()  # ... and so does, locally, a spread that lags changed content
         self._dark = DarkExceedances()
+        self._pooled = PooledSpread()  # the neighbourhood floor of the spread (thresholds, noise tail)
         self._pix_ratio = 2.0  # raw pixel sigma / filtered sigma (2 for MJPG noise, 3 for white): measured at warm-up
 
     # -- public -------------------------------------------------------------
@@ -292,7 +293,8 @@ class SpotDetector(SpotShape):
         cfg = self.config
         bg = self._bg
         # OpenCV ops write into the row-strided view in place (~2x numpy's speed here).
-        eff = pooled_floor(bg.var, rows)
+        self._pooled.refresh(bg.var, everything=rows == slice(None))
+        eff = self._pooled.floor(bg.var, rows)
         if bg.var_eff is None or bg.var_eff.shape != bg.var.shape:
             bg.var_eff = np.empty_like(bg.var)
         bg.var_eff[rows] = eff

@@ -20,18 +20,36 @@ import numpy as np
 POOL = 5  # neighbourhood (px) whose mean variance is the floor of a pixel's
 
 
-def pooled_floor(var: np.ndarray, rows: slice) -> np.ndarray:
-    """max(var, POOL x POOL mean of var) over the rows ``rows`` (a slice with a
-    step, or all rows): only those rows' neighbourhoods are read, so refreshing
-    a quarter of the rows costs a quarter of the frame."""
-    if rows == slice(None):
-        return cv2.max(var, cv2.blur(var, (POOL, POOL), borderType=cv2.BORDER_REPLICATE))
-    H = var.shape[0]
-    idx = np.arange(H)[rows]
-    h = POOL // 2
-    acc = var[idx].copy()
-    for d in range(1, h + 1):
-        acc += var[np.minimum(idx + d, H - 1)]
-        acc += var[np.maximum(idx - d, 0)]
-    pooled = cv2.blur(acc, (POOL, 1), borderType=cv2.BORDER_REPLICATE)
-    return cv2.max(var[rows], cv2.multiply(pooled, 1.0 / POOL))
+class PooledSpread:
+    """The neighbourhood means of the variance, refreshed one horizontal band per
+    frame (the variance changes slowly: a band lags it by at most ``bands``
+    frames), so a frame costs a ``bands``-th of the whole blur."""
+
+    def __init__(self, bands: int = 4):
+        self.bands = bands
+        self.pooled: np.ndarray | None = None
+        self._next = 0
+
+    def refresh(self, var: np.ndarray, everything: bool = False) -> None:
+        if everything or self.pooled is None or self.pooled.shape != var.shape:
+            self.pooled = cv2.blur(var, (POOL, POOL), borderType=cv2.BORDER_REPLICATE)
+            return
+        H = var.shape[0]
+        b = self._next
+        self._next = (b + 1) % self.bands
+        y0, y1 = b * H // self.bands, (b + 1) * H // self.bands
+        h = POOL // 2
+        a0, a1 = max(0, y0 - h), min(H, y1 + h)
+        # the band and its margin: inside the band the same as the whole-frame blur
+        # (its margin is cut only at the image's top or bottom, replicated there alike)
+        band = cv2.blur(var[a0:a1], (POOL, POOL), borderType=cv2.BORDER_REPLICATE)
+        self.pooled[y0:y1] = band[y0 - a0: y1 - a0]
+
+    def floor(self, var: np.ndarray, rows: slice) -> np.ndarray:
+        """max(var, the neighbourhood's mean) over ``rows``."""
+        return cv2.max(var[rows], self.pooled[rows])
+
+
+def pooled_floor(var: np.ndarray) -> np.ndarray:
+    """max(var, POOL x POOL mean of var) over the whole frame."""
+    return cv2.max(var, cv2.blur(var, (POOL, POOL), borderType=cv2.BORDER_REPLICATE))

@@ -11,21 +11,25 @@ import numpy as np
 
 from sensors.detection import SpotDetector
 from sensors.frames import Frame
-from sensors.spread import POOL, pooled_floor
+from sensors.spread import POOL, PooledSpread, pooled_floor
 
 
-def test_strided_rows_give_what_the_whole_frame_gives():
+def test_a_band_a_frame_gives_what_the_whole_frame_gives():
     var = np.random.default_rng(0).random((37, 50)).astype(np.float32)
-    full = pooled_floor(var, slice(None))
+    full = pooled_floor(var)
+    ps = PooledSpread(bands=4)
+    ps.refresh(np.zeros_like(var))  # learned earlier: every band must be replaced
+    for _ in range(4):
+        ps.refresh(var)
     for phase in range(4):
-        assert np.allclose(pooled_floor(var, slice(phase, None, 4)), full[phase::4], atol=1e-6)
+        assert np.allclose(ps.floor(var, slice(phase, None, 4)), full[phase::4], atol=1e-6)
 
 
 def test_a_pixel_learned_low_takes_its_neighbourhoods_mean_and_a_high_one_keeps_its_own():
     var = np.ones((20, 20), np.float32)
     var[5, 5] = 0.2
     var[12, 12] = 4.0
-    out = pooled_floor(var, slice(None))
+    out = pooled_floor(var)
     assert out[5, 5] == np.float32((POOL * POOL - 1 + 0.2) / (POOL * POOL))
     assert out[12, 12] == 4.0
     assert out[0, 0] == 1.0
