@@ -79,6 +79,37 @@ def test_busy_room_recall_precision_and_centre_error():
     assert not any(statuses[h.onset_index] == "duplicate" for h in hits)
 
 
+def test_a_camera_turned_a_quarter_turn_finds_the_same_pulses():
+    """Orientation must not matter: the same video turned 90 degrees (portrait
+    frames, recoil streaks running sideways) scores as it does upright."""
+    import copy
+
+    video = RoomVideo("shooting", 6, n_pulses=80)
+    frames = list(video.frames())
+    W = frames[0].shape[1]
+    turned = [np.ascontiguousarray(np.rot90(f)) for f in frames]  # (x, y) -> (y, W - 1 - x)
+    truth = []
+    for t in video.truth:
+        t2 = copy.copy(t)
+        t2.x, t2.y = t.y, W - 1 - t.x
+        truth.append(t2)
+    results = []
+    for imgs, tr in ((frames, video.truth), (turned, truth)):
+        pipe = LaserPipeline()
+        pipe.detector.prime(imgs[:PRIME])
+        hits = []
+        for i, img in enumerate(imgs):
+            hits += pipe.process(Frame(img, i, None, int(round(i * 1e9 / video.c.fps)), video.c.exposure_s))
+        hits += pipe.flush()
+        results.append(score(tr, [(h.onset_index, h.x, h.y) for h in hits]))
+    upright, quarter = results
+    assert turned[0].shape == (640, 480)
+    # measured: upright 1.000 / 0.988, turned 1.000 / 1.000 (79 true pulses)
+    assert quarter.recall >= 0.95 and quarter.precision >= 0.95, quarter.line()
+    assert abs(quarter.matched - upright.matched) <= 2, (upright.line(), quarter.line())
+    assert quarter.median_error_px <= 0.5
+
+
 def test_dim_pulses_really_are_6_sigma_of_the_decoded_noise():
     """The generator's own claim, checked on its output: the decoded peak of a
     dim pulse is ~6 x the per-pixel temporal noise of the decoded frames."""
