@@ -414,7 +414,8 @@ class SpotDetector(SpotShape):
         def reject(i, reason, score=0.0, at=None):
             if len(rejected) < cfg.max_rejected:
                 x, y = at or (xa + sx[i] + sw[i] / 2 - 0.5, ya + sy[i] + sh[i] / 2 - 0.5)
-                rejected.append(Candidate(0, float(x), float(y), reason, round(float(score), 2)))
+                box = (int(xa + sx[i]), int(ya + sy[i]), int(sw[i]), int(sh[i]))
+                rejected.append(Candidate(0, float(x), float(y), reason, round(float(score), 2), bbox=box))
 
         for i in np.nonzero((seeds > 0) & large)[0][:8]:
             reject(i, Reject.TOO_LARGE)

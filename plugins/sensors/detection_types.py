@@ -156,6 +156,7 @@ class Candidate:
     reason: str  # one of ``Reject.ALL``
     sigma_score: float = 0.0
     frame_index: int = -1
+    bbox: tuple[int, int, int, int] | None = None  # x, y, w, h of its component (camera px)
 
 
 class Detections(list):

@@ -120,6 +120,7 @@ class HitLatch:
         self._periods: list[int] = []
         self._last_arrival: int | None = None
         self._last_index: int | None = None
+        self._weak: tuple[list, Frame | None] = ([], None)  # the last frame's weak candidates
 
     def update(self, spots: list[Spot], frame: Frame) -> list[Hit]:
         cfg = self.config
@@ -168,11 +169,21 @@ class HitLatch:
                         obs=[(t_mid, s.x, s.y, s.position_sd_px)], lead=self._lead(s, (s.x, s.y), far, frame))
             self._tracks.append(tr)
             tr.provisional = not s.confirmed
-            if cfg.emit == "onset":
+            earlier = self._earlier_start(s, prev_index)
+            if earlier is not None:
+                self._start_earlier(tr, *earlier)
+            if cfg.emit == "onset" and earlier is not None:
+                hits.append(self._emit(tr))
+            elif cfg.emit == "onset":
                 if (s.is_streak and s.ambiguous) or (not s.is_streak and s.motion_px >= cfg.smear_px):
                     tr.pending = True
                 elif not tr.provisional:
                     hits.append(self._emit(tr))
+        if status == "ok":  # a smear seen next frame may have begun as one of these
+            self._weak = ([c for c in spots.rejected if c.reason == Reject.WEAK and c.bbox]
+                          if hasattr(spots, "rejected") else [], frame)
+        elif status != "duplicate":
+            self._weak = ([], frame)
         keep = []
         for tr in self._tracks:
             if tr.hit is not None:
@@ -247,6 +258,47 @@ class HitLatch:
         if self.config.emit == "onset":
             tr.hit = hit
         return hit
+
+    def _earlier_start(self, s: Spot, prev_index: int | None):
+        """A smear (a streak, or a dot smeared >= ``smear_px``) that begins no track:
+        if a weak candidate of the frame before lies behind one of its ends, the
+        pulse began there, too dim in its first exposure to be a spot (a recoil
+        smear spread over two exposures): (that frame, its start) or None."""
+        weak, frame = self._weak
+        if not weak or frame is None or frame.index != prev_index:
+            return None
+        if not (s.is_streak or s.motion_px >= self.config.smear_px):
+            return None
+        ends = [(s.x, s.y)] + ([s.other_end] if s.other_end else [])
+        reach = max(12.0, 0.8 * (s.length_px or s.motion_px))
+        best = None
+        for c in weak:
+            for ex, ey in ends:
+                d = math.hypot(c.x - ex, c.y - ey)
+                if d <= reach and (best is None or d < best[0]):
+                    best = (d, c, (ex, ey))
+        if best is None:
+            return None
+        _, c, (ex, ey) = best
+        # the weak component's far end from the smear, less a PSF's wing: where it began
+        bx, by, bw, bh = c.bbox
+        cx, cy = bx + bw / 2 - 0.5, by + bh / 2 - 0.5
+        L = math.hypot(ex - cx, ey - cy)
+        if L < 1e-6:
+            return frame, (cx, cy)
+        ux, uy = (ex - cx) / L, (ey - cy) / L
+        back = max(0.0, 0.5 * (abs(bw * ux) + abs(bh * uy)) - 2.0)
+        return frame, (cx - ux * back, cy - uy * back)
+
+    @staticmethod
+    def _start_earlier(tr: _Track, frame: Frame, start) -> None:
+        import dataclasses
+
+        tr.first = dataclasses.replace(tr.first, x=float(start[0]), y=float(start[1]), ambiguous=False)
+        tr.first_frame = frame
+        tr.pending = tr.provisional = False
+        tr.obs.insert(0, (exposure_midpoint_ns(frame), tr.first.x, tr.first.y, tr.first.position_sd_px))
+        tr.n_frames += 1
 
     def _confirm(self, tr: _Track, dets) -> None:
         """A weak onset that no spot continued: a hit if this exposure still has

@@ -95,6 +95,34 @@ def test_pulse_then_streak_in_next_frame_is_one_hit_at_the_pulse():
     assert np.hypot(hits[0].x - p0[0], hits[0].y - p0[1]) < 0.5
 
 
+def test_smear_whose_first_exposure_was_too_dim_for_a_spot_is_a_hit_where_it_began():
+    """A recoil smear spread over two exposures: the first saw only a faint dot (a weak
+    candidate, no spot), the second the smear running away from it. The hit is the
+    pulse's start, in the first exposure, not the smear's near end a frame later."""
+    from sensors.detection import Reject
+
+    began_weak = 0
+    for seed in range(8):
+        scene = SpotScene(noise_sd=NOISE, seed=seed)
+        pipe = LaserPipeline()
+        p0 = (250.0 + 30 * seed, 220.0)
+        hits, weak_only = [], False
+        for i in range(30):
+            spots = [(p0[0], p0[1], 6.4, 1.3)] if i == 20 else []
+            streaks = [((p0[0], p0[1] - 6), (p0[0], p0[1] - 30), 50.0, 1.3)] if i == 21 else []
+            hits += pipe.process(Frame(scene.frame(i, spots, streaks), i, None, int(i * 33e6), 0.5 / 30))
+            if i == 20:
+                d = pipe.last_detections
+                weak_only = not list(d) and any(c.reason == Reject.WEAK for c in d.rejected)
+        hits += pipe.flush()
+        assert len(hits) == 1, hits
+        if weak_only:
+            began_weak += 1
+            h = hits[0]
+            assert h.onset_index == 20 and np.hypot(h.x - p0[0], h.y - p0[1]) <= 1.5, (seed, h)
+    assert began_weak >= 4  # the case really is a weak first exposure (measured: 5 of 8)
+
+
 def test_refined_multi_frame_pulse_is_more_accurate_than_its_first_frame():
     """LaserPipeline(refine=True): a 3-frame pulse's frames are Kalman-smoothed back to its onset."""
     rng = np.random.default_rng(8)

@@ -44,9 +44,10 @@ def test_room_video_recall_precision_and_centre_error(condition, seed):
     hits, _ = detect(video)
     sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
     # The goal is 0.975 for both. Measured on these seeds (see the report in
-    # sensors/README.md): plain 1.000 / 0.990, shooting 0.960 / 0.974, upside down
-    # 0.975 / 0.980 (plain 1.000 / 0.971 and shooting 0.965 / 0.941 before the
-    # pooled spread and the weak-onset check); what is left is noise blobs at
+    # sensors/README.md): plain 1.000 / 0.990, shooting 0.965 / 0.980, upside down
+    # 0.990 / 0.995 (plain 1.000 / 0.971, shooting 0.965 / 0.941 and upside down
+    # 0.980 / 0.975 before the pooled spread, the weak-onset check and smears
+    # started at their first exposure's weak candidate); what is left is noise blobs at
     # threshold, weak single-exposure pulses and single-frame uniform smears whose
     # start cannot be told. These bounds hold what is reached.
     assert sc.recall >= 0.95 and sc.precision >= 0.96, sc.line()
