@@ -112,6 +112,11 @@ class SpotDetector(SpotShape):
         # k_scale is read a dozen times per candidate: computed once here
         self._ratio = float(value)
         self._k_scale = float(np.clip(self._ratio / 2.1, 1.0, 1.25))
+        # JPEG rings round a dot in proportion to its contrast, and more the harder the
+        # video was compressed, which also smooths its noise (the ratio falls): 0.045 of
+        # the peak at a webcam's ~q90 (ratio ~2), ~0.1 once OpenCV's MJPG writer has
+        # compressed it (ratio ~1.45; measured on rendered videos), none for white noise
+        self._ringing_scale = float(np.clip((2.0 / self._ratio) ** 2.5, 0.25, 2.5))
 
     def reset(self) -> None:
         self._bg = None

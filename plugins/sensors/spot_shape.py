@@ -11,6 +11,9 @@ from .detection_types import Reject, Spot
 from .order_stats import median, percentile
 
 
+SD_PIX_FLOOR_DN = 0.5  # the least raw-pixel spread the ring tests assume (quantisation, 1/sqrt(12) = 0.29, and a margin)
+
+
 class SpotShape:
     """The per-component tests of ``SpotDetector`` (uses its config, background and history)."""
 
@@ -102,11 +105,14 @@ class SpotShape:
         yi, xi = min(max(int(round(spot.y)), 0), H - 1), min(max(int(round(spot.x)), 0), W - 1)
         # the pixel's own spread, but never far above the typical pixel's (a
         # person lingering there may have inflated it)
-        sd_pix = float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio
+        # (grey levels are integers: a strongly compressed video's noise is quantised to
+        # +-1 level, and a spread measured from such values is 0 or >= ~1 level)
+        sd_pix = max(float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio,
+                     SD_PIX_FLOOR_DN)
         spread = 1.4826 * float(median(np.abs(ring - m)))
         # JPEG rings round a bright dot in proportion to its contrast (0.02-0.03 of the
         # peak): allowed on top of the noise (a re-encoded video lost 3 % of its dots here)
-        ringing = cfg.jpeg_ringing * top
+        ringing = cfg.jpeg_ringing * self._ringing_scale * top
         if spread > float(np.hypot(cfg.k_structure * sd_pix, ringing)) and not spot.saturated:
             return Reject.LOCAL_CHANGE
         if len(self._history) == self._history.maxlen and not spot.saturated:

@@ -86,6 +86,23 @@ def test_a_re_encoded_plain_room_video_through_platform_detect(tmp_path):
     assert sc.median_error_px <= 0.5, sc.line()
 
 
+def test_a_video_written_by_opencvs_mjpg_writer_through_platform_detect(tmp_path):
+    """What a lab gets from cv2.VideoWriter("MJPG"): frames rendered without the
+    camera's own compression (recoil streaks, dim pulses, upside down) and written
+    once by OpenCV, which compresses hard (decoded noise 0.8 grey levels where 2
+    went in, quantised to +-1 level; JPEG rings round every dot). Measured (seed
+    7): recall 0.974, precision 0.979; before the ring tests allowed for that
+    (a spread floor of 0.5 level, ringing scaled with the compression)
+    recall was 0.864 on such a video (seed 43: 27 misses, most 'local_change')."""
+    video = RoomVideo("upside_down", 7, jpeg_quality=100)
+    path = video.write_video(tmp_path / "written_once.avi")
+    rows = detect_video(path)
+    sc = score(video.truth, [(r["frame"], r["x"], r["y"]) for r in rows])
+    assert len(video.truth) >= 195
+    assert sc.recall >= 0.95 and sc.precision >= 0.95, sc.line()
+    assert sc.median_error_px <= 0.5, sc.line()
+
+
 def _map_after(frames, inflate_cells=(), factor_sd=1.6, seed=1):
     """A NoiseTailMap fed Gaussian residuals of a known spread, some cells noisier than learned."""
     from sensors.noise_tail import NoiseTailMap
