@@ -180,7 +180,7 @@ class HitLatch:
                 elif not tr.provisional:
                     hits.append(self._emit(tr))
         if status == "ok":  # a smear seen next frame may have begun as one of these
-            self._weak = ([c for c in spots.rejected if c.reason == Reject.WEAK and c.bbox]
+            self._weak = ([c for c in spots.rejected if c.reason in _EARLIER and c.bbox]
                           if hasattr(spots, "rejected") else [], frame)
         elif status != "duplicate":
             self._weak = ([], frame)
@@ -260,22 +260,27 @@ class HitLatch:
         return hit
 
     def _earlier_start(self, s: Spot, prev_index: int | None):
-        """A smear (a streak, or a dot smeared >= ``smear_px``) that begins no track:
-        if a weak candidate of the frame before lies behind one of its ends, the
-        pulse began there, too dim in its first exposure to be a spot (a recoil
-        smear spread over two exposures): (that frame, its start) or None."""
+        """A spot that begins no track, where a recoil smear of the frame before was
+        turned down (too dim for a spot, or a short smear whose ring lay on its own
+        light): the pulse began there, spread over two exposures. For a smear (a
+        streak, or a dot smeared >= ``smear_px``) any such candidate behind one of
+        its ends; for a round dot only a smeared one (>= ``smear_px`` across) that
+        it continues. (that frame, its start) or None."""
         weak, frame = self._weak
         if not weak or frame is None or frame.index != prev_index:
             return None
-        if not (s.is_streak or s.motion_px >= self.config.smear_px):
-            return None
+        smear = s.is_streak or s.motion_px >= self.config.smear_px
         ends = [(s.x, s.y)] + ([s.other_end] if s.other_end else [])
         reach = max(12.0, 0.8 * (s.length_px or s.motion_px))
         best = None
         for c in weak:
+            extent = max(c.bbox[2], c.bbox[3])
+            if not smear and extent < self.config.smear_px + 4:  # (+ the PSF's wings)
+                continue
+            r = max(reach if smear else 0.0, 12.0 + 0.5 * extent)
             for ex, ey in ends:
                 d = math.hypot(c.x - ex, c.y - ey)
-                if d <= reach and (best is None or d < best[0]):
+                if d <= r and (best is None or d < best[0]):
                     best = (d, c, (ex, ey))
         if best is None:
             return None
@@ -368,6 +373,9 @@ def _distance(s: Spot, tr: _Track) -> float:
 
 
 _LEAD_SAMPLES = np.linspace(0.0, 1.0, 9)[1:]
+# candidates a smear of the next frame may have begun as: too dim for a spot, or a
+# short smear whose ring lay on its own light
+_EARLIER = (Reject.WEAK, Reject.LOCAL_CHANGE)
 
 
 def _swapped(s: Spot) -> Spot:
