@@ -63,6 +63,15 @@ class SpotShape:
         k = self.config.k_support
         return lambda x, y: self._excess_sigmas(resid, 0.0, x, y) >= k
 
+    def _pixel_sd(self, yi: int, xi: int) -> float:
+        """The raw pixel's spread the ring tests assume: its own, but never far above
+        the typical pixel's (a person lingering there may have inflated it), nor
+        below ``SD_PIX_FLOOR_DN`` (grey levels are integers: a strongly compressed
+        video's noise is quantised to +-1 level, and a spread measured from such
+        values is 0 or >= ~1 level)."""
+        sd = float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio
+        return max(sd, SD_PIX_FLOOR_DN)
+
     def _not_a_spot(self, img, gain, level, spot: "Spot") -> str:
         """The shape tests: '' for a laser spot, else the ``Reject`` reason.
 
@@ -103,12 +112,7 @@ class SpotShape:
         if float(percentile(ring, 90)) - m > cfg.ring_fraction * top:
             return Reject.RING
         yi, xi = min(max(int(round(spot.y)), 0), H - 1), min(max(int(round(spot.x)), 0), W - 1)
-        # the pixel's own spread, but never far above the typical pixel's (a
-        # person lingering there may have inflated it)
-        # (grey levels are integers: a strongly compressed video's noise is quantised to
-        # +-1 level, and a spread measured from such values is 0 or >= ~1 level)
-        sd_pix = max(float(np.sqrt(min(self._bg.var[yi, xi], 2.0 * self._typical_var()))) * self._pix_ratio,
-                     SD_PIX_FLOOR_DN)
+        sd_pix = self._pixel_sd(yi, xi)
         spread = 1.4826 * float(median(np.abs(ring - m)))
         # JPEG rings round a bright dot in proportion to its contrast (0.02-0.03 of the
         # peak): allowed on top of the noise (a re-encoded video lost 3 % of its dots here)
