@@ -114,6 +114,7 @@ class Spot:
     width_px: float = 0.0  # sigma across the major axis (the PSF's, for a round dot)
     ambiguous: bool = False  # a streak whose two ends are about equally bright (a uniform smear)
     confirmed: bool = True  # False: a weak onset with no light there in the last exposure (the latch waits a frame)
+    bright_end: tuple[float, float] | None = None  # a short smear's clearly brighter end (where an accelerating muzzle flip began)
 
     def distance_to(self, x: float, y: float) -> float:
         """Distance from a point to this spot (to the segment, for a streak)."""

@@ -196,6 +196,8 @@ class HitLatch:
                     hits.append(self._emit(tr, held=True))
             if tr.dark >= (cfg.held_gap_frames if tr.n_frames >= cfg.hold_frames else cfg.gap_frames):
                 if not tr.emitted and not tr.provisional:  # a pending streak that did not continue, or pulse_end
+                    if tr.pending and tr.n_frames == 1 and not tr.first.is_streak and tr.first.bright_end:
+                        _start_at_bright_end(tr)  # a short smear alone: where the beam dwelt
                     hits.append(self._emit(tr))
                 continue
             keep.append(tr)
@@ -376,6 +378,14 @@ _LEAD_SAMPLES = np.linspace(0.0, 1.0, 9)[1:]
 # candidates a smear of the next frame may have begun as: too dim for a spot, or a
 # short smear whose ring lay on its own light
 _EARLIER = (Reject.WEAK, Reject.LOCAL_CHANGE)
+
+
+def _start_at_bright_end(tr: _Track) -> None:
+    import dataclasses
+
+    x, y = tr.first.bright_end
+    tr.first = dataclasses.replace(tr.first, x=x, y=y)
+    tr.obs[0] = (tr.obs[0][0], x, y, tr.obs[0][3])
 
 
 def _swapped(s: Spot) -> Spot:

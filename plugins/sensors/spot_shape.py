@@ -212,6 +212,8 @@ class SpotShape:
         spot.motion_px = float(np.sqrt(12.0 * max(lmax - lmin, 0.0)))
         spot.axis = (float(axis[0]), float(axis[1]))
         spot.width_px = float(np.sqrt(lmin))
+        if spot.motion_px >= 3.0:
+            spot.bright_end = _bright_end(w, xa, ya, (cx, cy), axis, spot.motion_px)
         if length >= cfg.streak_min_length_px and np.sqrt(lmax / lmin) >= cfg.streak_min_elongation:
             ends = _streak_ends(w, xa, ya, (cx, cy), axis, length)
             if ends is not None:
@@ -222,6 +224,19 @@ class SpotShape:
                 spot.is_streak = True
                 spot.length_px = L
         return spot
+
+
+def _bright_end(w, xa, ya, centre, axis, motion):
+    """Where a short smear's brightest pixel lies along it, if clearly off the centre
+    (> 0.3 of the smear's length: a beam that dwelt at one end, as an accelerating
+    muzzle flip does at its start), else None. (Not half the length out: a beam
+    that dwells at its start puts the centroid only ~1/3 of the way along.)"""
+    py, px = np.unravel_index(int(np.argmax(w)), w.shape)
+    u = (px + xa - centre[0]) * axis[0] + (py + ya - centre[1]) * axis[1]
+    if abs(u) <= 0.3 * motion:
+        return None
+    h = float(np.clip(u, -motion / 2, motion / 2))
+    return (float(centre[0] + axis[0] * h), float(centre[1] + axis[1] * h))
 
 
 def _streak_ends(w, xa, ya, centre, axis, length):

@@ -123,6 +123,23 @@ def test_smear_whose_first_exposure_was_too_dim_for_a_spot_is_a_hit_where_it_beg
     assert began_weak >= 4  # the case really is a weak first exposure (measured: 5 of 8)
 
 
+def test_short_accelerating_smear_seen_once_is_a_hit_at_its_brighter_start():
+    """A muzzle flip that accelerates dwells at its start: a smear of 8 px, too short
+    for a streak, seen in one exposure only, is a hit at its bright end, not at its
+    centroid (which lies ~2.5 px along it)."""
+    errs = []
+    for seed in range(6):
+        p0 = np.array([200.3 + 40 * seed, 240.6])
+        u = np.linspace(0.0, 1.0, 33)
+        path = [tuple(p0 + np.array([0.0, -8.0]) * v * v) for v in u]  # position ~ t^2
+        spots = [(x, y, 120.0 / len(u) * 6.0, 1.3) for x, y in path]
+        hits, _ = run({20: spots}, seed=seed, n=30)
+        assert len(hits) == 1
+        errs.append(np.hypot(hits[0].x - p0[0], hits[0].y - p0[1]))
+    # measured: 0.4 px from the start (the brightest pixel, whole pixels); the centroid is 2.6-2.7 px from it
+    assert max(errs) <= 1.5, errs
+
+
 def test_refined_multi_frame_pulse_is_more_accurate_than_its_first_frame():
     """LaserPipeline(refine=True): a 3-frame pulse's frames are Kalman-smoothed back to its onset."""
     rng = np.random.default_rng(8)
