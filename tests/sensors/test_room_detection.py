@@ -44,7 +44,7 @@ def test_room_video_recall_precision_and_centre_error(condition, seed):
     hits, _ = detect(video)
     sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
     # The goal is 0.975 for both. Measured on these seeds (see the report in
-    # sensors/README.md): plain 1.000 / 0.990, shooting 0.965 / 0.980, upside down
+    # sensors/README.md): plain 1.000 / 0.990, shooting 0.975 / 0.990, upside down
     # 0.990 / 0.995 (plain 1.000 / 0.971, shooting 0.965 / 0.941 and upside down
     # 0.980 / 0.975 before the pooled spread, the weak-onset check and smears
     # started at their first exposure's weak candidate); what is left is noise blobs at
