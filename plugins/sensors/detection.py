@@ -57,7 +57,7 @@ class _Background:
     excess: np.ndarray  # float32 threshold on the excess: max(k sigma, floor)
     n: int = 0
     neg_excess: np.ndarray | None = None  # -excess, kept with it (the darkening test reads it every frame)
-    var_eff: np.ndarray | None = None  # the variance the thresholds use (``spread.pooled_floor``)
+    var_eff: np.ndarray | None = None  # the variance the thresholds use (``spread.PooledSpread``)
 
 
 class SpotDetector(SpotShape):

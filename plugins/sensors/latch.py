@@ -33,6 +33,7 @@ pulse to smooth its frames back to the onset.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -120,7 +121,7 @@ class HitLatch:
         self._periods: list[int] = []
         self._last_arrival: int | None = None
         self._last_index: int | None = None
-        self._weak: tuple[list, Frame | None] = ([], None)  # the last frame's weak candidates
+        self._weak: tuple[list, Frame | None] = ([], None)  # the last frame's candidates in _EARLIER, and that frame
 
     def update(self, spots: list[Spot], frame: Frame) -> list[Hit]:
         cfg = self.config
@@ -197,7 +198,7 @@ class HitLatch:
             if tr.dark >= (cfg.held_gap_frames if tr.n_frames >= cfg.hold_frames else cfg.gap_frames):
                 if not tr.emitted and not tr.provisional:  # a pending streak that did not continue, or pulse_end
                     if tr.pending and tr.n_frames == 1 and not tr.first.is_streak and tr.first.bright_end:
-                        _start_at_bright_end(tr)  # a short smear alone: where the beam dwelt
+                        _move_start(tr, *tr.first.bright_end)  # a short smear alone: where the beam dwelt
                     hits.append(self._emit(tr))
                 continue
             keep.append(tr)
@@ -299,12 +300,11 @@ class HitLatch:
 
     @staticmethod
     def _start_earlier(tr: _Track, frame: Frame, start) -> None:
-        import dataclasses
-
-        tr.first = dataclasses.replace(tr.first, x=float(start[0]), y=float(start[1]), ambiguous=False)
+        x, y = float(start[0]), float(start[1])
+        tr.first = dataclasses.replace(tr.first, x=x, y=y, ambiguous=False)
         tr.first_frame = frame
         tr.pending = tr.provisional = False
-        tr.obs.insert(0, (exposure_midpoint_ns(frame), tr.first.x, tr.first.y, tr.first.position_sd_px))
+        tr.obs.insert(0, (exposure_midpoint_ns(frame), x, y, tr.first.position_sd_px))
         tr.n_frames += 1
 
     def _confirm(self, tr: _Track, dets) -> None:
@@ -331,16 +331,12 @@ class HitLatch:
             if (cx - s.x) * ux + (cy - s.y) * uy < 0:
                 ux, uy = -ux, -uy
             h = s.motion_px / 2
-            import dataclasses
-
-            tr.first = dataclasses.replace(s, x=s.x - ux * h, y=s.y - uy * h)
-            tr.obs[0] = (tr.obs[0][0], tr.first.x, tr.first.y, tr.obs[0][3])
+            _move_start(tr, s.x - ux * h, s.y - uy * h)
             return
         a, b = (s.x, s.y), s.other_end
         if math.hypot(a[0] - cx, a[1] - cy) < math.hypot(b[0] - cx, b[1] - cy):
-            s = tr.first = _swapped(s)
-            tr.last_x, tr.last_y = s.other_end
-            tr.obs[0] = (tr.obs[0][0], s.x, s.y, tr.obs[0][3])
+            _move_start(tr, *b, other_end=a, ambiguous=False)
+            tr.last_x, tr.last_y = a
 
     def _hit(self, tr: _Track, held: bool) -> Hit:
         s, f = tr.first, tr.first_frame
@@ -380,18 +376,11 @@ _LEAD_SAMPLES = np.linspace(0.0, 1.0, 9)[1:]
 _EARLIER = (Reject.WEAK, Reject.LOCAL_CHANGE)
 
 
-def _start_at_bright_end(tr: _Track) -> None:
-    import dataclasses
-
-    x, y = tr.first.bright_end
-    tr.first = dataclasses.replace(tr.first, x=x, y=y)
+def _move_start(tr: _Track, x: float, y: float, **changes) -> None:
+    """The pulse began at (x, y), not where its first spot was measured: the hit's
+    position and its first observation move there (``changes``: more Spot fields)."""
+    tr.first = dataclasses.replace(tr.first, x=x, y=y, **changes)
     tr.obs[0] = (tr.obs[0][0], x, y, tr.obs[0][3])
-
-
-def _swapped(s: Spot) -> Spot:
-    import dataclasses
-
-    return dataclasses.replace(s, x=s.other_end[0], y=s.other_end[1], other_end=(s.x, s.y), ambiguous=False)
 
 
 def _leading_point(s: Spot, x: float, y: float) -> tuple[float, float]:

@@ -15,7 +15,7 @@ further than the reference noise the tail reaches: the factor by which the
 acceptance thresholds rise (1 for noise like the reference, at most
 ``MAX_FACTOR``). The reference rate is what the same reading gives on
 once-compressed MJPG video (it includes the scatter of the per-pixel spread
-estimate itself, which ``spread.pooled_floor`` keeps small).
+estimate itself, which ``spread.PooledSpread`` keeps small).
 """
 
 from __future__ import annotations

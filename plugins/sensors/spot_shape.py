@@ -22,7 +22,7 @@ class SpotShape:
         a spot of the last exposure; a ghost the background took in, or fixed content,
         was as bright before (the difference of the 3x3-filtered frames stays at noise)."""
         cfg = self.config
-        if len(self._history) < 2 or any(p.distance_to(spot.x, spot.y) <= cfg.continue_px for p in self._prev_spots):
+        if len(self._history) < 2 or self._continues_last(spot):
             return True
         bw, bh = comp.shape[1], comp.shape[0]
         gx, gy = spot.bbox[0], spot.bbox[1]
@@ -37,24 +37,27 @@ class SpotShape:
                 return True
         return False
 
+    def _continues_last(self, spot: Spot) -> bool:
+        """Whether the spot lies within ``continue_px`` of a spot of the last exposure."""
+        return any(p.distance_to(spot.x, spot.y) <= self.config.continue_px for p in self._prev_spots)
+
     def _confirmed(self, spot: Spot) -> bool:
         """Whether an onset needs no second look: it scores above ``k_confirm``, continues
         a spot of the last exposure, or that exposure already had light at its centre
         (a pulse that began in it too dim to be a spot). Else the latch waits for the
-        next exposure (``Detections.support``)."""
+        next exposure (``Detections.confirms``)."""
         cfg = self.config
         # (not raised with the noise tail: where k_peak rose, its rise already did this job)
         if spot.sigma_score >= cfg.k_confirm * self.k_scale:
             return True
-        if len(self._history) < 2 or any(p.distance_to(spot.x, spot.y) <= cfg.continue_px for p in self._prev_spots):
+        if len(self._history) < 2 or self._continues_last(spot):
             return True
         _, g_then, then = self._history[-2]
         return self._excess_sigmas(then, g_then, spot.x, spot.y) >= cfg.k_support
 
     def _excess_sigmas(self, filt, gain, x: float, y: float) -> float:
         bg = self._bg
-        H, W = filt.shape
-        yi, xi = min(max(int(round(y)), 0), H - 1), min(max(int(round(x)), 0), W - 1)
+        yi, xi = _pixel(filt.shape, x, y)
         return float(filt[yi, xi] - gain * bg.mean[yi, xi]) / float(np.sqrt(max(bg.var_eff[yi, xi], 1e-6)))
 
     def _confirms_in(self, resid):
@@ -111,7 +114,7 @@ class SpotShape:
         top = float(patch[core].max()) - m
         if float(percentile(ring, 90)) - m > cfg.ring_fraction * top:
             return Reject.RING
-        yi, xi = min(max(int(round(spot.y)), 0), H - 1), min(max(int(round(spot.x)), 0), W - 1)
+        yi, xi = _pixel(img.shape, spot.x, spot.y)
         sd_pix = self._pixel_sd(yi, xi)
         spread = 1.4826 * float(median(np.abs(ring - m)))
         # JPEG rings round a bright dot in proportion to its contrast (0.02-0.03 of the
@@ -224,6 +227,12 @@ class SpotShape:
                 spot.is_streak = True
                 spot.length_px = L
         return spot
+
+
+def _pixel(shape, x: float, y: float) -> tuple[int, int]:
+    """(row, column) of the pixel nearest (x, y), kept inside the image."""
+    H, W = shape
+    return min(max(int(round(y)), 0), H - 1), min(max(int(round(x)), 0), W - 1)
 
 
 def _bright_end(w, xa, ya, centre, axis, motion):

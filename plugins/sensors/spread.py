@@ -32,7 +32,7 @@ class PooledSpread:
 
     def refresh(self, var: np.ndarray, everything: bool = False) -> None:
         if everything or self.pooled is None or self.pooled.shape != var.shape:
-            self.pooled = cv2.blur(var, (POOL, POOL), borderType=cv2.BORDER_REPLICATE)
+            self.pooled = _pool(var)
             return
         H = var.shape[0]
         b = self._next
@@ -42,7 +42,7 @@ class PooledSpread:
         a0, a1 = max(0, y0 - h), min(H, y1 + h)
         # the band and its margin: inside the band the same as the whole-frame blur
         # (its margin is cut only at the image's top or bottom, replicated there alike)
-        band = cv2.blur(var[a0:a1], (POOL, POOL), borderType=cv2.BORDER_REPLICATE)
+        band = _pool(var[a0:a1])
         self.pooled[y0:y1] = band[y0 - a0: y1 - a0]
 
     def floor(self, var: np.ndarray, rows: slice) -> np.ndarray:
@@ -52,4 +52,9 @@ class PooledSpread:
 
 def pooled_floor(var: np.ndarray) -> np.ndarray:
     """max(var, POOL x POOL mean of var) over the whole frame."""
-    return cv2.max(var, cv2.blur(var, (POOL, POOL), borderType=cv2.BORDER_REPLICATE))
+    return cv2.max(var, _pool(var))
+
+
+def _pool(var: np.ndarray) -> np.ndarray:
+    """POOL x POOL means, the image's edge replicated."""
+    return cv2.blur(var, (POOL, POOL), borderType=cv2.BORDER_REPLICATE)
