@@ -100,7 +100,8 @@ def run(args) -> int:
         # a researcher should know when the video's noise, not the laser, set the bar
         print(f"noise: the residual fell below -{Z:g} sigma {noise['rate']:.1e} of the time (a camera's own MJPG "
               f"stream: ~{REFERENCE_RATE:.0e}); spot thresholds raised x{noise['factor']:.2f} "
-              "(a video compressed twice? dim pulses near 6 sigma may be missed)")
+              "(a video compressed twice, or hard, as OpenCV's MJPG writer does? "
+              "dim pulses near 6 sigma may be missed)")
     return 0
 
 
