@@ -134,12 +134,19 @@ class ChangeMask:
         return self._busy
 
     def busy_at(self, x: float, y: float) -> bool:
-        busy = self.busy
-        if busy is None:
+        return self._at(self.busy, x, y)
+
+    def moving_at(self, x: float, y: float) -> bool:
+        """Whether a large region is changing there now (not only the edge of content
+        the background has not learned yet: the frame itself is then still flat)."""
+        return self._at(self._dense_busy, x, y)
+
+    def _at(self, grid: np.ndarray | None, x: float, y: float) -> bool:
+        if grid is None:
             return False
-        h, w = busy.shape
+        h, w = grid.shape
         i, j = min(max(int(y) // self.step, 0), h - 1), min(max(int(x) // self.step, 0), w - 1)
-        return bool(busy[i, j])
+        return bool(grid[i, j])
 
     def relearn(self, mean: np.ndarray, filt: np.ndarray, gain: float, alpha: float, spots=(), margin: int = 4) -> None:
         """Learn, in place and on every row, the background where the picture has

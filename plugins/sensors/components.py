@@ -24,7 +24,12 @@ def search_windows(cand: np.ndarray, n_cand: int, m: int) -> list[tuple[int, int
     if n_cand > 64:
         x, y, w, h = cv2.boundingRect(cand)
         return [grow(x, y, x + w, y + h)]
-    rects = [grow(*r) for r in _cell_boxes(cv2.findNonZero(cand).reshape(-1, 2))]
+    return merge_overlapping([grow(*r) for r in _cell_boxes(cv2.findNonZero(cand).reshape(-1, 2))])
+
+
+def merge_overlapping(rects: list) -> list[tuple[int, int, int, int]]:
+    """Rectangles (x0, y0, x1, y1) merged until none overlap (each pixel searched once)."""
+    rects = list(rects)
     merged = True
     while merged and len(rects) > 1:
         merged = False

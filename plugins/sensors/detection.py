@@ -47,6 +47,7 @@ from .noise_tail import DarkExceedances, NoiseTailMap, NoiseTailMeter
 from .order_stats import median
 from .spread import PooledSpread
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
+from .second_look import SecondLook
 from .spot_shape import SpotShape
 
 
@@ -60,7 +61,7 @@ class _Background:
     var_eff: np.ndarray | None = None  # the variance the thresholds use (``spread.PooledSpread``)
 
 
-class SpotDetector(SpotShape):
+class SpotDetector(SpotShape, SecondLook):
     """Stateful detector: feed it every frame in order, ``process(frame) -> Detections``."""
 
     def __init__(self, config: DetectorConfig | dict | None = None, mask: np.ndarray | None = None):
@@ -231,6 +232,7 @@ class SpotDetector(SpotShape):
                 if not changed:
                     self._window_level(resid, level, rect)
                 spots += self._components(img, resid, level, gain, rect, rejected, (loc, cand) if changed else None)
+            spots += self._second_look(img, resid, level, gain, rejected, spots)
             for c in rejected:
                 c.t_ns, c.frame_index = t_ns, frame.index
             del rejected[cfg.max_rejected:]
@@ -393,14 +395,16 @@ class SpotDetector(SpotShape):
             cand &= self.mask[ya:yb, xa:xb]
         return loc, cand
 
-    def _components(self, img, resid, level, gain, rect, rejected, whole=None) -> list[Spot]:
+    def _components(self, img, resid, level, gain, rect, rejected, whole=None, busy_at=None) -> list[Spot]:
         """Spots = components of the *low*-threshold mask that contain candidate
         (high-threshold) pixels, stay compact and look like a laser spot. A laser
         spot is compact at a low threshold; the edge of a moving person or a lamp,
         broken into islands by noise at the high threshold, joins up at the low one
         into something large that runs out of the search window. ``whole``: the
-        frame loop's (resid - level, candidates) over the whole frame, if it has them."""
+        frame loop's (resid - level, candidates) over the whole frame, if it has them;
+        ``busy_at`` the change test (the change mask's ``busy_at`` unless given)."""
         cfg = self.config
+        busy_at = busy_at or self._change.busy_at
         H, W = img.shape
         xa, ya, xb, yb = rect
         exc = self._bg.excess[ya:yb, xa:xb]
@@ -446,7 +450,7 @@ class SpotDetector(SpotShape):
             if lut is not None and (maybe is None or maybe[i]) and beside_large(lut, labels, i, st[i][:4], cfg.large_margin_px):
                 reject(i, Reject.BESIDE_LARGE)  # a person's outline, a lamp: not trusted
                 continue
-            if self._change.busy_at(xa + bx + bw / 2, ya + by + bh / 2):
+            if busy_at(xa + bx + bw / 2, ya + by + bh / 2):
                 reject(i, Reject.CHANGED_REGION)  # a person's badge or clothing, content being moved
                 continue
             gx, gy = bx + xa, by + ya

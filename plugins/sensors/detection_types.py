@@ -115,6 +115,7 @@ class Spot:
     ambiguous: bool = False  # a streak whose two ends are about equally bright (a uniform smear)
     confirmed: bool = True  # False: a weak onset with no light there in the last exposure (the latch waits a frame)
     bright_end: tuple[float, float] | None = None  # a short smear's clearly brighter end (where an accelerating muzzle flip began)
+    frame_level: bool = False  # measured against the frame's own ring: the background was stale there (``second_look``)
 
     def distance_to(self, x: float, y: float) -> float:
         """Distance from a point to this spot (to the segment, for a streak)."""

@@ -52,6 +52,7 @@ class LatchConfig:
     max_lead_px: float = 150.0  # furthest a recoil smear is followed across the closed shutter
     recoil_radius_px: float = 60.0  # radius for the frame after a pulse's first (or second) frame
     smear_px: float = 4.0  # a dot smeared this long (too short for a streak) also waits a frame for its direction
+    rise_px: float = 2.5  # a dot where the exposure before had a weak candidate this close began in that exposure
     held_gap_frames: int = 2  # a held laser (>= hold_frames) ends only after this many dark frames
     emit: str = "onset"  # "onset": at the rising edge; "pulse_end": when the track ends (for refine)
 
@@ -267,12 +268,17 @@ class HitLatch:
         turned down (too dim for a spot, or a short smear whose ring lay on its own
         light): the pulse began there, spread over two exposures. For a smear (a
         streak, or a dot smeared >= ``smear_px``) any such candidate behind one of
-        its ends; for a round dot only a smeared one (>= ``smear_px`` across) that
-        it continues. (that frame, its start) or None."""
+        its ends; for a round dot a smeared one (>= ``smear_px`` across) that it
+        continues, or a weak one at its place (within ``rise_px``: the pulse rose
+        late in that exposure). (that frame, its start) or None. Not for a spot the background
+        was stale around (``Spot.frame_level``): its neighbours then were stale too."""
         weak, frame = self._weak
-        if not weak or frame is None or frame.index != prev_index:
-            return None
+        if not weak or frame is None or frame.index != prev_index or s.frame_level:
+            return None  # (a stale background there made the frame before's candidates too)
         smear = s.is_streak or s.motion_px >= self.config.smear_px
+        if not smear and any(c.reason == Reject.WEAK and math.hypot(c.x - s.x, c.y - s.y) <= self.config.rise_px
+                             for c in weak):
+            return frame, (s.x, s.y)  # a pulse that rose in that exposure, too dim then for a spot
         ends = [(s.x, s.y)] + ([s.other_end] if s.other_end else [])
         reach = max(12.0, 0.8 * (s.length_px or s.motion_px))
         best = None
