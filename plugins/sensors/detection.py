@@ -218,10 +218,14 @@ class SpotDetector(SpotShape, SecondLook):
             if not reason:
                 self._guard_left -= 1
             self.frames_suppressed += 1
-            self._update_background(filt, gain, cfg.relearn_alpha, spots=(), all_rows=True)
-            self._change.relearn(bg.mean, filt, gain, cfg.relearn_alpha)
-            self._prev_spots = []
-            return Detections(status="suppressed", reason=reason or self._guard_reason + " (settling)", frame_index=frame.index, gain=gain)
+            # (not in a frame that trips it: what came on with the light, a lamp's glint on
+            # something shiny, is then no laser onset, and in the next it is no longer new)
+            spots, rejected = ([], []) if reason else self._guarded_look(img, resid, level, gain, frame)
+            self._update_background(filt, gain, cfg.relearn_alpha, spots, all_rows=True)
+            self._change.relearn(bg.mean, filt, gain, cfg.relearn_alpha, spots, cfg.exclusion_px)
+            self._prev_spots = spots
+            return Detections(spots, status="suppressed", reason=reason or self._guard_reason + " (settling)",
+                              frame_index=frame.index, gain=gain, rejected=rejected)
 
         self._read_noise_tail(loc if changed else resid, changed)
         spots: list[Spot] = []
@@ -395,14 +399,15 @@ class SpotDetector(SpotShape, SecondLook):
             cand &= self.mask[ya:yb, xa:xb]
         return loc, cand
 
-    def _components(self, img, resid, level, gain, rect, rejected, whole=None, busy_at=None) -> list[Spot]:
+    def _components(self, img, resid, level, gain, rect, rejected, whole=None, busy_at=None, back=2) -> list[Spot]:
         """Spots = components of the *low*-threshold mask that contain candidate
         (high-threshold) pixels, stay compact and look like a laser spot. A laser
         spot is compact at a low threshold; the edge of a moving person or a lamp,
         broken into islands by noise at the high threshold, joins up at the low one
         into something large that runs out of the search window. ``whole``: the
         frame loop's (resid - level, candidates) over the whole frame, if it has them;
-        ``busy_at`` the change test (the change mask's ``busy_at`` unless given)."""
+        ``busy_at`` the change test (the change mask's ``busy_at`` unless given);
+        ``back`` the exposures an onset may have risen over (``_is_new``)."""
         cfg = self.config
         busy_at = busy_at or self._change.busy_at
         H, W = img.shape
@@ -471,7 +476,7 @@ class SpotDetector(SpotShape, SecondLook):
                 if not (0 <= xi < W and 0 <= yi < H and self.mask[yi, xi]):
                     reject(i, Reject.OUTSIDE_MASK, score, (spot.x, spot.y))
                     continue
-            if not self._is_new(gain, loc, gx - xa, gy - ya, sub_lab, spot):
+            if not self._is_new(gain, loc, gx - xa, gy - ya, sub_lab, spot, back):
                 reject(i, Reject.STATIC, score, (spot.x, spot.y))
                 continue
             spot.confirmed = self._confirmed(spot)

@@ -22,6 +22,7 @@ import numpy as np
 
 from .components import merge_overlapping
 from .detection_types import Candidate, Reject, Spot
+from .frames import exposure_midpoint_ns
 
 # Rejections that can come from a stale background rather than from the frame.
 _STALE_REASONS = (Reject.TOO_LARGE, Reject.BESIDE_LARGE, Reject.CHANGED_REGION)
@@ -81,3 +82,28 @@ class SecondLook:
         ring = (outer - inner) * np.float32(1.0 / (a_out - a_in))
         cut = (slice(ya - py0, yb - py0), slice(xa - px0, xb - px0))
         level[ya:yb, xa:xb] = ring[cut] - self._bg.mean[ya:yb, xa:xb] * np.float32(gain)
+
+    def _guarded_look(self, img, resid, level, gain, frame) -> tuple[list[Spot], list[Candidate]]:
+        """Spots while the illumination guard holds (a light switched on: the gain and
+        the background are both off for a few frames), on the frame alone over the
+        whole picture: a lamp's glow and a global step are smooth on a spot's scale.
+        Only onsets strong enough to need no second exposure (``k_confirm``): the
+        background that would confirm a weak one is what the guard distrusts."""
+        H, W = img.shape
+        rejected: list[Candidate] = []
+        self._frame_level(gain, level, (0, 0, W, H))
+        # risen since the last exposure alone: the one before may be the frame that
+        # tripped the guard, before what came on with the light
+        spots = self._components(img, resid, level, gain, (0, 0, W, H), rejected, busy_at=self._change.moving_at, back=1)
+        strong = []
+        for s in spots:
+            if s.sigma_score >= self.config.k_confirm * self.k_scale:
+                s.frame_level, s.confirmed = True, True
+                strong.append(s)
+            else:
+                rejected.append(Candidate(0, s.x, s.y, Reject.UNCONFIRMED, round(s.sigma_score, 2), bbox=s.bbox))
+        t_ns = exposure_midpoint_ns(frame)
+        for c in rejected:
+            c.t_ns, c.frame_index = t_ns, frame.index
+        return strong, rejected[: self.config.max_rejected]
+

@@ -17,10 +17,11 @@ SD_PIX_FLOOR_DN = 0.5  # the least raw-pixel spread the ring tests assume (quant
 class SpotShape:
     """The per-component tests of ``SpotDetector`` (uses its config, background and history)."""
 
-    def _is_new(self, gain, loc, ox, oy, comp, spot: Spot) -> bool:
-        """A laser spot is an onset (it has risen since the last exposure) or continues
-        a spot of the last exposure; a ghost the background took in, or fixed content,
-        was as bright before (the difference of the 3x3-filtered frames stays at noise)."""
+    def _is_new(self, gain, loc, ox, oy, comp, spot: Spot, back: int = 2) -> bool:
+        """A laser spot is an onset (it has risen since the last exposure, or the one
+        before: ``back``) or continues a spot of the last exposure; a ghost the
+        background took in, or fixed content, was as bright before (the difference
+        of the 3x3-filtered frames stays at noise)."""
         cfg = self.config
         if len(self._history) < 2 or self._continues_last(spot):
             return True
@@ -30,7 +31,7 @@ class SpotShape:
         need = cfg.new_fraction * float(np.sum(loc[oy: oy + bh, ox: ox + bw][comp]))
         # against the last exposure, or the one before (a pulse that began late in
         # the last one rose over two, too dim to be a spot in the first)
-        for _, g_then, then in list(self._history)[-2: -4: -1]:
+        for _, g_then, then in list(self._history)[-2: -2 - back: -1]:
             # summed over the component (a matched filter: the noise of one pixel's
             # difference let a ghost's corner through every few dozen frames)
             if float(np.sum(now - then[gy: gy + bh, gx: gx + bw][comp] * np.float32(gain / g_then))) >= need:

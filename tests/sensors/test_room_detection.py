@@ -281,8 +281,9 @@ def case_changed_region():
 
 def case_static():
     """A dot already there in the last two exposures, where it was no spot (the light jumped
-    then, so that frame and the next, settling, were suppressed): part of the picture ..."""
-    scene, det, i = primed(guard_frames=1)
+    then, so that frame and the next, settling, were suppressed, and the guard's own look
+    took only onsets above a k_confirm this dot does not reach): part of the picture ..."""
+    scene, det, i = primed(guard_frames=1, k_confirm=1000.0)
     for k in range(3):
         img = scene.background(i + k) * 1.3
         add_gaussian_spot(img, 400.0, 300.0, 60.0, 1.3)

@@ -117,3 +117,51 @@ def test_a_pulse_too_dim_for_a_spot_in_its_first_exposure_is_a_hit_at_that_expos
     # without the rule those dots start one exposure (two frames) late
     late, _ = onsets(frames, firsts, 0.0)
     assert all(late[i] == [i + 2] for i in weak_first), late
+
+
+def light_switch_run(amplitude, glints=()):
+    """The room light jumps 30 % and a lamp's glow comes up (the guard suppresses the
+    usual detection for that frame and three more); a dot far from the lamp comes on
+    in the second guarded frame, held for four. ``glints``: (x, y) of small sharp reflections that
+    come on with the light and stay. Returns (statuses, hits)."""
+    scene = SpotScene(noise_sd=2.0, seed=5)
+    yy, xx = np.mgrid[0:480, 0:640].astype(np.float32)
+    glow = 50.0 * np.exp(-((xx - 500) ** 2 + (yy - 120) ** 2) / (2 * 70.0**2))
+    det = SpotDetector(DetectorConfig())
+    det.prime([finish(scene.background(i), 2.0) for i in range(15)])
+    latch, hits, statuses = HitLatch(), [], []
+    for k in range(16):
+        i = 15 + k
+        img = scene.background(i)
+        if k >= 4:
+            img = img * np.float32(1.3) + glow
+            for x, y in glints:
+                add_gaussian_spot(img, x, y, 40.0, 1.3)
+        if amplitude and 5 <= k < 9:
+            add_gaussian_spot(img, 150.0, 360.0, amplitude, 1.4)
+        frame = Frame(finish(img, 2.0), i, None, int(i * 1e9 / FPS), 1 / FPS)
+        d = det.process(frame)
+        statuses.append(d.status)
+        hits += latch.update(d, frame)
+    return statuses, hits + latch.flush()
+
+
+def test_a_dot_that_comes_on_while_the_light_switch_is_suppressed_is_one_hit_at_its_onset():
+    statuses, hits = light_switch_run(40.0)
+    assert statuses[4:6] == ["suppressed", "suppressed"], statuses  # the dot's onset is in a guarded frame
+    assert [(h.onset_index, round(h.x), round(h.y)) for h in hits] == [(15 + 5, 150, 360)], hits
+
+
+def test_a_light_switched_on_with_a_lamps_glow_gives_no_hit():
+    """The guard's own look sees the frame alone: a global step and a lamp's glow are
+    smooth on a spot's scale, and a dim dot (below k_confirm) it does not take."""
+    for amplitude in (0.0, 6.0):
+        statuses, hits = light_switch_run(amplitude)
+        assert "suppressed" in statuses and hits == [], (amplitude, hits)
+
+
+def test_glints_that_come_on_with_the_light_are_no_hits():
+    """Something shiny the lamp lights comes on with the light, in the frame that trips
+    the guard: no laser onset (then or later, when it is part of the picture)."""
+    statuses, hits = light_switch_run(0.0, glints=[(200.0, 300.0), (420.0, 380.0), (90.0, 90.0)])
+    assert statuses[4] == "suppressed" and hits == [], hits
