@@ -70,12 +70,13 @@ def test_busy_room_recall_precision_and_centre_error():
     assert len(video.truth) >= 200 and video.c.fps == 60 and video.people and video.rects and video.switches
     hits, statuses = detect(video)
     sc = score(video.truth, [(h.onset_index, h.x, h.y) for h in hits])
-    # Measured on this video: recall 0.967 (202/209), precision 1.000 (202/202), median
-    # centre error 0.06 px (the goal is 0.975 for both); 0.947 / 1.000 with a
-    # 12 px beside-large margin, 0.952 / 0.961 before the noise-tail map. The misses
-    # are mostly pulses near the edge of content that appeared or vanished a few
-    # frames before (beside_large, changed_region) or in the guard after a light switch.
-    assert sc.recall >= 0.95 and sc.precision >= 0.98, sc.line()
+    # Measured on this video: recall 0.981 (205/209), precision 0.995 (205/206), median
+    # centre error 0.06 px (the goal is 0.975 for both); 0.967 / 1.000 before
+    # the second look (second_look.py), 0.947 / 1.000 with a 12 px beside-large
+    # margin, 0.952 / 0.961 before the noise-tail map. The misses left are mostly
+    # pulses in or beside content that switched in the last 4 frames (changed_region)
+    # or inside a lamp's glow in the guard after a light switch.
+    assert sc.recall >= 0.97 and sc.precision >= 0.98, sc.line()
     assert sc.median_error_px <= 0.5, sc.line()
     assert not any(statuses[h.onset_index] == "duplicate" for h in hits)
 
