@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot  # noqa: F401 (the public API)
+from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot, stamp  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
 from .change_mask import ChangeMask
 from .noise_tail import DarkExceedances, NoiseTailMap, NoiseTailMeter
@@ -231,15 +231,12 @@ class SpotDetector(SpotShape, SecondLook):
         spots: list[Spot] = []
         rejected: list[Candidate] = []
         if n_cand:
-            t_ns = exposure_midpoint_ns(frame)
             for rect in self._search_windows(cand, n_cand):
                 if not changed:
                     self._window_level(resid, level, rect)
                 spots += self._components(img, resid, level, gain, rect, rejected, (loc, cand) if changed else None)
             spots += self._second_look(img, resid, level, gain, rejected, spots)
-            for c in rejected:
-                c.t_ns, c.frame_index = t_ns, frame.index
-            del rejected[cfg.max_rejected:]
+            stamp(rejected, exposure_midpoint_ns(frame), frame.index, cfg.max_rejected)
         self._update_background(filt, gain, cfg.alpha, spots)
         self._change.relearn(bg.mean, filt, gain, cfg.relearn_alpha, spots, cfg.exclusion_px)
         self._prev_spots = spots

@@ -161,6 +161,14 @@ class Candidate:
     bbox: tuple[int, int, int, int] | None = None  # x, y, w, h of its component (camera px)
 
 
+def stamp(rejected: list[Candidate], t_ns: int, frame_index: int, limit: int) -> None:
+    """The frame's rejected candidates get its exposure time and index (they are
+    made before either is at hand); the first ``limit`` are kept (the audit's share)."""
+    for c in rejected:
+        c.t_ns, c.frame_index = t_ns, frame_index
+    del rejected[limit:]
+
+
 class Detections(list):
     """The spots of one frame (a plain list of ``Spot``) plus why, if none could be sought.
 

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from .components import merge_overlapping
-from .detection_types import Candidate, Reject, Spot
+from .detection_types import Candidate, Reject, Spot, stamp
 from .frames import exposure_midpoint_ns
 
 # Rejections that can come from a stale background rather than from the frame.
@@ -102,8 +102,5 @@ class SecondLook:
                 strong.append(s)
             else:
                 rejected.append(Candidate(0, s.x, s.y, Reject.UNCONFIRMED, round(s.sigma_score, 2), bbox=s.bbox))
-        t_ns = exposure_midpoint_ns(frame)
-        for c in rejected:
-            c.t_ns, c.frame_index = t_ns, frame.index
-        return strong, rejected[: self.config.max_rejected]
-
+        stamp(rejected, exposure_midpoint_ns(frame), frame.index, self.config.max_rejected)
+        return strong, rejected
