@@ -52,7 +52,7 @@ class LatchConfig:
     max_lead_px: float = 150.0  # furthest a recoil smear is followed across the closed shutter
     recoil_radius_px: float = 60.0  # radius for the frame after a pulse's first (or second) frame
     smear_px: float = 4.0  # a dot smeared this long (too short for a streak) also waits a frame for its direction
-    rise_px: float = 2.5  # a dot where the exposure before had a weak candidate this close began in that exposure
+    rise_px: float = 2.5  # a dot where the exposure before (an exposure lost or repeated between) had a weak candidate this close began in that exposure
     held_gap_frames: int = 2  # a held laser (>= hold_frames) ends only after this many dark frames
     emit: str = "onset"  # "onset": at the rising edge; "pulse_end": when the track ends (for refine)
 
@@ -171,7 +171,7 @@ class HitLatch:
                         obs=[(t_mid, s.x, s.y, s.position_sd_px)], lead=self._lead(s, (s.x, s.y), far, frame))
             self._tracks.append(tr)
             tr.provisional = not s.confirmed
-            earlier = self._earlier_start(s, prev_index)
+            earlier = self._earlier_start(s, prev_index, frame.index)
             if earlier is not None:
                 self._start_earlier(tr, *earlier)
             if cfg.emit == "onset" and earlier is not None:
@@ -263,21 +263,26 @@ class HitLatch:
             tr.hit = hit
         return hit
 
-    def _earlier_start(self, s: Spot, prev_index: int | None):
+    def _earlier_start(self, s: Spot, prev_index: int | None, index: int):
         """A spot that begins no track, where a recoil smear of the frame before was
         turned down (too dim for a spot, or a short smear whose ring lay on its own
         light): the pulse began there, spread over two exposures. For a smear (a
         streak, or a dot smeared >= ``smear_px``) any such candidate behind one of
         its ends; for a round dot a smeared one (>= ``smear_px`` across) that it
-        continues, or a weak one at its place (within ``rise_px``: the pulse rose
-        late in that exposure). (that frame, its start) or None. Not for a spot the background
-        was stale around (``Spot.frame_level``): its neighbours then were stale too."""
+        continues, or, when an exposure between was lost or repeated (``index``, this
+        frame's, more than one past ``prev_index``), a weak one at its place (within
+        ``rise_px``: the pulse rose late in that exposure, and this sight of it came
+        a period late; with none lost, either exposure's midpoint is about as far
+        from the pulse when the exposure fills the frame period, and at this one the
+        hit leaves with the frame it is stamped at).
+        (that frame, its start) or None. Not for a spot the background was stale
+        around (``Spot.frame_level``): its neighbours then were stale too."""
         weak, frame = self._weak
         if not weak or frame is None or frame.index != prev_index or s.frame_level:
             return None  # (a stale background there made the frame before's candidates too)
         smear = s.is_streak or s.motion_px >= self.config.smear_px
-        if not smear and any(c.reason == Reject.WEAK and math.hypot(c.x - s.x, c.y - s.y) <= self.config.rise_px
-                             for c in weak):
+        if not smear and index - frame.index > 1 and any(
+                c.reason == Reject.WEAK and math.hypot(c.x - s.x, c.y - s.y) <= self.config.rise_px for c in weak):
             return frame, (s.x, s.y)  # a pulse that rose in that exposure, too dim then for a spot
         ends = [(s.x, s.y)] + ([s.other_end] if s.other_end else [])
         reach = max(12.0, 0.8 * (s.length_px or s.motion_px))
