@@ -12,6 +12,8 @@ from .order_stats import median, percentile
 
 
 SD_PIX_FLOOR_DN = 0.5  # the least raw-pixel spread the ring tests assume (quantisation, 1/sqrt(12) = 0.29, and a margin)
+SMEAR_RING_PX = 4.0  # a smear at least this long (second moments) gets its ring round the segment ...
+SMEAR_WIDTH = 0.8  # ... if no wider than this fraction of the largest PSF sigma
 
 
 class SpotShape:
@@ -96,6 +98,14 @@ class SpotShape:
             return Reject.SPECK
         ax, ay = spot.x, spot.y
         bx, by = spot.other_end or (ax, ay)
+        if spot.other_end is None and spot.motion_px >= SMEAR_RING_PX and spot.width_px <= SMEAR_WIDTH * hi:
+            # a short smear (too short for a streak): its ring goes round the segment,
+            # not round the centroid, where it would lie on the smear's own light. Only
+            # a thin one: across, a smear is its PSF's core (measured widths 0.65-0.75
+            # of the PSF sigma); a dot beside a glint is wider (a lit square: 2.0 px)
+            h = spot.motion_px / 2
+            ax, ay = spot.x - spot.axis[0] * h, spot.y - spot.axis[1] * h
+            bx, by = spot.x + spot.axis[0] * h, spot.y + spot.axis[1] * h
         r_in = max(3.5, 2.5 * min(max(spot.width_px, lo), hi))
         r_out = r_in + 3.0
         r_far = max(r_in, 2.5 * hi) + 4.0  # the outer edge of the moving test's ring

@@ -376,3 +376,35 @@ def test_each_rejection_reason_is_triggered_by_its_own_case(reason):
 
 def test_every_rejection_reason_has_a_case():
     assert set(REJECTION_CASES) >= set(Reject.ALL), set(Reject.ALL) - set(REJECTION_CASES)
+
+
+def short_smear(img, x0, y0, length, angle=-1.2, peak=40.0, sigma=2.2):
+    """A dot smeared ``length`` px (a uniform recoil smear)."""
+    ux, uy = np.cos(angle), np.sin(angle)
+    for s in np.arange(0.0, length + 1e-9, 0.25):
+        add_gaussian_spot(img, float(x0 + ux * s), float(y0 + uy * s), peak * 0.25 / (np.sqrt(2 * np.pi) * sigma), sigma)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_a_short_smear_is_a_spot_its_ring_round_the_segment(seed, monkeypatch):
+    """An 11.5 px smear of a wide PSF (sigma 2.2 px), just too short for a streak, is a
+    spot at its middle. Judged with the ring round its centroid, the ring lies on its
+    own light and it is turned down (ring or local_change: measured on 10 of 10 seeds),
+    as a recoil smear's continuation was in a room video (upside down 42, frame 1058),
+    which then put that pulse's hit at its wrong end."""
+    import sensors.spot_shape as shape
+
+    def smear_frame():
+        scene, det, i = primed(seed)
+        img = scene.background(i)
+        short_smear(img, 300.0, 220.0, 11.5)
+        return det.process(Frame(finish(img, 2.0, np.random.default_rng(seed)), i, None, 0, 1 / FPS))
+
+    d = smear_frame()
+    mid = (300.0 + 5.75 * np.cos(-1.2), 220.0 + 5.75 * np.sin(-1.2))
+    assert len(d) == 1 and not d[0].is_streak, [(s.x, s.y, s.is_streak) for s in d]
+    assert d[0].motion_px >= shape.SMEAR_RING_PX
+    assert np.hypot(d[0].x - mid[0], d[0].y - mid[1]) < 0.5
+    monkeypatch.setattr(shape, "SMEAR_RING_PX", np.inf)
+    d = smear_frame()
+    assert len(d) == 0 and reasons_near(d, *mid) & {Reject.RING, Reject.LOCAL_CHANGE}
