@@ -81,11 +81,12 @@ class SpotShape:
     def _not_a_spot(self, img, gain, level, spot: "Spot") -> str:
         """The shape tests: '' for a laser spot, else the ``Reject`` reason.
 
-        Around the spot (a dot, or a streak's segment) a ring from ~2.5 PSF sigmas
-        out must be flat screen: its brightest tenth well below the spot's peak
-        (else it is the edge or corner of something bright) and its spread at
-        the noise (else changing structure: clothing, a moving outline). A dot
-        must be wider than one pixel and no wider than the declared spot size.
+        Around the spot (a dot, or the segment of a streak or a thin short smear) a
+        ring from ~2.5 PSF sigmas out must be flat screen: its brightest tenth well
+        below the spot's peak (else it is the edge or corner of something bright)
+        and its spread at the noise (else changing structure: clothing, a moving
+        outline). A dot must be wider than one pixel and no wider than the
+        declared spot size.
         """
         cfg = self.config
         lo, hi = cfg.spot_sigma_px

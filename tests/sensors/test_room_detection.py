@@ -165,10 +165,17 @@ def reasons_near(d, x, y, r=6.0):
     return {c.reason for c in d.rejected if np.hypot(c.x - x, c.y - y) <= r}
 
 
+def dots_along(img, x0, y0, direction, offsets, step, peak, sigma):
+    """Gaussian dots of PSF ``sigma`` at (x0, y0) + offsets x direction, ``step`` px
+    apart: a line (or smear) whose peak across is ~``peak``."""
+    for d in offsets:
+        add_gaussian_spot(img, float(x0 + direction[0] * d), float(y0 + direction[1] * d),
+                          peak * step / (np.sqrt(2 * np.pi) * sigma), sigma)
+
+
 def bright_line(img, x0, x1, y, amplitude=40.0, sigma=1.3):
     """A horizontal line of PSF ``sigma`` and peak ~``amplitude`` from x0 to x1 (dots every 0.5 px)."""
-    for x in np.arange(x0, x1, 0.5):
-        add_gaussian_spot(img, float(x), float(y), amplitude * 0.5 / (np.sqrt(2 * np.pi) * sigma), sigma)
+    dots_along(img, x0, y, (1.0, 0.0), np.arange(0.0, x1 - x0, 0.5), 0.5, amplitude, sigma)
 
 
 def one_frame(draw, x, y):
@@ -380,9 +387,7 @@ def test_every_rejection_reason_has_a_case():
 
 def short_smear(img, x0, y0, length, angle=-1.2, peak=40.0, sigma=2.2):
     """A dot smeared ``length`` px (a uniform recoil smear)."""
-    ux, uy = np.cos(angle), np.sin(angle)
-    for s in np.arange(0.0, length + 1e-9, 0.25):
-        add_gaussian_spot(img, float(x0 + ux * s), float(y0 + uy * s), peak * 0.25 / (np.sqrt(2 * np.pi) * sigma), sigma)
+    dots_along(img, x0, y0, (np.cos(angle), np.sin(angle)), np.arange(0.0, length + 1e-9, 0.25), 0.25, peak, sigma)
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
