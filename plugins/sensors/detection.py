@@ -452,7 +452,7 @@ class SpotDetector(SpotShape, SecondLook):
             if lut is not None and (maybe is None or maybe[i]) and beside_large(lut, labels, i, st[i][:4], cfg.large_margin_px):
                 reject(i, Reject.BESIDE_LARGE)  # a person's outline, a lamp: not trusted
                 continue
-            if busy_at(xa + bx + bw / 2, ya + by + bh / 2):
+            if busy_at(xa + bx + bw / 2, ya + by + bh / 2) and not self._stepped((xa + bx, ya + by, bw, bh)):
                 reject(i, Reject.CHANGED_REGION)  # a person's badge or clothing, content being moved
                 continue
             gx, gy = bx + xa, by + ya

@@ -9,6 +9,7 @@ from scipy.ndimage import map_coordinates
 
 from .detection_types import Reject, Spot
 from .order_stats import median, percentile
+from .uniform_step import stepped_uniformly
 
 
 SD_PIX_FLOOR_DN = 0.5  # the least raw-pixel spread the ring tests assume (quantisation, 1/sqrt(12) = 0.29, and a margin)
@@ -57,6 +58,15 @@ class SpotShape:
             return True
         _, g_then, then = self._history[-2]
         return self._excess_sigmas(then, g_then, spot.x, spot.y) >= cfg.k_support
+
+    def _stepped(self, bbox) -> bool:
+        """Whether the surroundings of the component at ``bbox`` changed, since the
+        exposure ``change_lag_frames`` before, by one uniform step (content or a
+        light switched) rather than by something moving (``uniform_step``)."""
+        if len(self._history) < self._history.maxlen:
+            return False
+        (_, g_then, then), (_, g_now, now) = self._history[0], self._history[-1]
+        return stepped_uniformly(now, then, g_now / g_then, self._bg.var, bbox, 2.5 * self.config.spot_sigma_px[1] + 2.0)
 
     def _excess_sigmas(self, filt, gain, x: float, y: float) -> float:
         bg = self._bg
@@ -152,7 +162,9 @@ class SpotShape:
             own = spot.flux / float(cfg.local_px * cfg.local_px)  # the spot's own light in the local level
             changed = abs(float(level[yi, xi]) - own) > cfg.k_change * float(np.sqrt(self._bg.var[yi, xi]))
             k = cfg.k_moving_changed if changed else cfg.k_moving
-            if max(abs(md), sd_diff) > float(np.hypot(k * 1.41 * sd_pix, ringing)):
+            lim = float(np.hypot(k * 1.41 * sd_pix, ringing))
+            # (a ring that moved by one step, content switched round the spot: no motion)
+            if max(abs(md), sd_diff) > lim and (sd_diff > lim or not self._stepped(spot.bbox)):
                 return Reject.LOCAL_CHANGE
         if not spot.is_streak:
             # brightest pixel against the mean of its 3x3: 1.2-1.7 for a PSF of sigma
