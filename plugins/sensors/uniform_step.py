@@ -22,7 +22,7 @@ REACH_PX = 12  # how far round the spot the difference's spread is measured (the
 NEAR_PX = 4  # how far round it no sample may leave the step (beyond: content's own edge may lie there)
 K_SPREAD = 1.5  # robust spread of the difference, in its noise sigmas (noise alone: ~1)
 K_MAX = 6.0  # no sample further than this from the step (a person's reflective dot: 10+)
-K_STEP = 4.0  # the step itself, in its noise sigmas: smaller is no switch (a stale background, not content)
+K_STEP = 2.5  # the step itself, in its noise sigmas (its median over ~450 samples: noise alone ~0.06); smaller is no switch (a stale background, not content)
 K_RISE = 4.0  # the spot above the step (and above its frame's surroundings), in noise sigmas: it is in the frame, not a flaw of the stale background
 
 
