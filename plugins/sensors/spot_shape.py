@@ -15,6 +15,8 @@ from .uniform_step import stepped_uniformly
 SD_PIX_FLOOR_DN = 0.5  # the least raw-pixel spread the ring tests assume (quantisation, 1/sqrt(12) = 0.29, and a margin)
 SMEAR_RING_PX = 4.0  # a smear at least this long (second moments) gets its ring round the segment ...
 SMEAR_WIDTH = 0.8  # ... if no wider than this fraction of the largest PSF sigma
+DWELL_SKEW = 0.3  # a short smear skewed at least this much along itself began at its dense end (``_dwell_end``) ...
+DWELL_AT = 0.45  # ... this fraction of its length from the centroid
 
 
 class SpotShape:
@@ -240,7 +242,7 @@ class SpotShape:
         spot.axis = (float(axis[0]), float(axis[1]))
         spot.width_px = float(np.sqrt(lmin))
         if spot.motion_px >= 3.0:
-            spot.bright_end = _bright_end(w, xa, ya, (cx, cy), axis, spot.motion_px)
+            spot.bright_end = _bright_end(w, xa, ya, (cx, cy), axis, spot.motion_px) or _dwell_end(M, (cx, cy), axis, spot.motion_px)
         if length >= cfg.streak_min_length_px and np.sqrt(lmax / lmin) >= cfg.streak_min_elongation:
             ends = _streak_ends(w, xa, ya, (cx, cy), axis, length)
             if ends is not None:
@@ -270,6 +272,25 @@ def _bright_end(w, xa, ya, centre, axis, motion):
         return None
     h = float(np.clip(u, -motion / 2, motion / 2))
     return (float(centre[0] + axis[0] * h), float(centre[1] + axis[1] * h))
+
+
+def _dwell_end(M, centre, axis, motion):
+    """Where a short smear began, from the skew of its light along it, if clearly
+    skewed (an accelerating muzzle flip dwells at its start: the light thins out
+    along the motion: |skew| 0.03-0.86, the start always on the side away from
+    the tail, 32 of 32 on shooting 44/46 and upside down 44/45; 66 uniform smears
+    measured |skew| <= 0.28, with their start on either side), else None. The
+    start lies ~0.45 x the smear's length from the centroid (0.32-0.69 measured)."""
+    ax, ay = axis
+    mu3 = ax**3 * M["mu30"] + 3 * ax * ax * ay * M["mu21"] + 3 * ax * ay * ay * M["mu12"] + ay**3 * M["mu03"]
+    var = ax * ax * M["mu20"] + 2 * ax * ay * M["mu11"] + ay * ay * M["mu02"]
+    if var <= 0:
+        return None
+    skew = mu3 / M["m00"] / (var / M["m00"]) ** 1.5
+    if abs(skew) < DWELL_SKEW:
+        return None
+    h = -np.sign(skew) * DWELL_AT * motion
+    return (float(centre[0] + ax * h), float(centre[1] + ay * h))
 
 
 def _streak_ends(w, xa, ya, centre, axis, length):

@@ -413,3 +413,70 @@ def test_a_short_smear_is_a_spot_its_ring_round_the_segment(seed, monkeypatch):
     monkeypatch.setattr(shape, "SMEAR_RING_PX", np.inf)
     d = smear_frame()
     assert len(d) == 0 and reasons_near(d, *mid) & {Reject.RING, Reject.LOCAL_CHANGE}
+
+
+def accelerating_smear(img, x0, y0, length, angle=-1.2, total=900.0, sigma=1.4, n=60):
+    """A recoil smear ``length`` px long from (x0, y0) whose beam accelerates (displacement
+    ~ t^2, a muzzle flip): equal light per time step, so it dwells at its start."""
+    for k in range(n):
+        d = length * ((k + 0.5) / n) ** 2
+        add_gaussian_spot(img, float(x0 + np.cos(angle) * d), float(y0 + np.sin(angle) * d), total / n / (2 * np.pi * sigma**2), sigma)
+
+
+def lone_smear_hit(draw, seed):
+    """The hit of one smear seen in one frame alone (nothing there before or after)."""
+    scene = SpotScene(noise_sd=2.0, seed=seed)
+    pipe = LaserPipeline()
+    pipe.detector.prime([scene.frame(i) for i in range(PRIME)])
+    hits = []
+    for i in range(PRIME, PRIME + 12):
+        img = scene.background(i)
+        if i == PRIME + 6:
+            draw(img)
+        hits += pipe.process(Frame(finish(img, 2.0, np.random.default_rng(seed + i)), i, None, int(i * 1e9 / FPS), 1 / FPS))
+    return hits + pipe.flush()
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_lone_accelerating_smear_is_a_hit_at_its_start_from_its_skew(seed, monkeypatch):
+    """A 9 px accelerating smear, too short for a streak and with its brightest pixel
+    near its centroid, seen in one exposure alone: its light thins out along the
+    motion, so the skew says where it began (shooting 44 slot 1010, upside down 44
+    slot 1033 were hits at the centroid, 4-5 px from the start: misses). Without
+    the skew rule the hit stays at the centroid, >= 2 px from the start (2.6 on seed 1)."""
+    import sensors.spot_shape as shape
+
+    start = (300.0, 220.0)
+    hits = lone_smear_hit(lambda img: accelerating_smear(img, *start, 9.0), seed)
+    assert len(hits) == 1 and not hits[0].is_streak, hits
+    assert np.hypot(hits[0].x - start[0], hits[0].y - start[1]) < 1.5, hits[0]
+    monkeypatch.setattr(shape, "DWELL_SKEW", np.inf)
+    hits = lone_smear_hit(lambda img: accelerating_smear(img, *start, 9.0), seed)
+    assert len(hits) == 1 and np.hypot(hits[0].x - start[0], hits[0].y - start[1]) >= 2.0, hits
+
+
+@pytest.mark.parametrize("angle", [-1.2, 0.4, 2.5])
+def test_the_skew_of_a_smear_s_light_says_where_an_accelerating_one_began(angle):
+    """On the smear's own light (no noise): an accelerating smear's dense end is its
+    start, found within 1.5 px (1.2: a whole accelerating profile has its centroid a
+    third of the way along, closer than the 0.45 of its length the rule takes from
+    room videos, whose exposures often catch only part of it); a uniform smear is
+    symmetric and has no dwell end."""
+    import cv2
+    from sensors.spot_shape import _dwell_end
+
+    def moments(draw):
+        img = np.zeros((120, 120), np.float32)
+        draw(img)
+        M = cv2.moments(img)
+        c = (M["m10"] / M["m00"], M["m01"] / M["m00"])
+        cxx, cyy, cxy = M["mu20"] / M["m00"], M["mu02"] / M["m00"], M["mu11"] / M["m00"]
+        lmax = (cxx + cyy) / 2 + np.sqrt(max((cxx - cyy) ** 2 / 4 + cxy * cxy, 0.0))
+        lmin = cxx + cyy - lmax
+        a = np.array([cxy, lmax - cxx]) if abs(cxy) > 1e-9 else np.array([1.0, 0.0] if cxx >= cyy else [0.0, 1.0])
+        return M, c, tuple(a / np.hypot(*a)), float(np.sqrt(12 * (lmax - lmin)))
+
+    start = (60.0, 60.0)
+    end = _dwell_end(*moments(lambda img: accelerating_smear(img, *start, 9.0, angle)))
+    assert end is not None and np.hypot(end[0] - start[0], end[1] - start[1]) < 1.5, end
+    assert _dwell_end(*moments(lambda img: short_smear(img, *start, 9.0, angle, sigma=1.4))) is None
