@@ -52,6 +52,7 @@ class LatchConfig:
     max_lead_px: float = 150.0  # furthest a recoil smear is followed across the closed shutter
     recoil_radius_px: float = 60.0  # radius for the frame after a pulse's first (or second) frame
     smear_px: float = 4.0  # a dot smeared this long (too short for a streak) also waits a frame for its direction
+    confirm_px: float = 4.0  # a round dot continues a weak onset only this close (a dim pulse stays put: 0.1-0.6 px measured)
     rise_px: float = 2.5  # a dot where the exposure before (an exposure lost or repeated between) had a weak candidate this close began in that exposure
     held_gap_frames: int = 2  # a held laser (>= hold_frames) ends only after this many dark frames
     emit: str = "onset"  # "onset": at the rising edge; "pulse_end": when the track ends (for refine)
@@ -144,7 +145,7 @@ class HitLatch:
             best, best_d = None, max(cfg.radius_px, cfg.recoil_radius_px) if just_fired else cfg.radius_px
             for s in unmatched:
                 d = _distance(s, tr)
-                if d <= best_d:
+                if d <= best_d and not self._too_far_to_confirm(tr, s, d):
                     best, best_d = s, d
             if best is not None:
                 unmatched.remove(best)
@@ -205,6 +206,14 @@ class HitLatch:
             keep.append(tr)
         self._tracks = keep
         return sorted(hits, key=lambda h: h.t_onset_ns)
+
+    def _too_far_to_confirm(self, tr: "_Track", s: Spot, d: float) -> bool:
+        """A weak onset still waiting for confirmation (``provisional``) is not
+        continued by a round dot further than ``confirm_px``: a pulse that began dim
+        stays where it is, and recoil would smear the next sight of it. Such a dot
+        is a pulse of its own (upside down 45 slot 1012: a 25-sigma onset 8.5 px from
+        a 5.6-sigma noise blob of the frame before took that blob's frame and place)."""
+        return tr.provisional and not (s.is_streak or s.motion_px >= self.config.smear_px) and d > self.config.confirm_px
 
     def flush(self) -> list[Hit]:
         """Emit every pulse still open (end of a recording)."""

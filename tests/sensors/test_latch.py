@@ -172,3 +172,40 @@ def test_recoil_jump_right_after_onset_is_the_same_pulse_but_not_after_a_dark_fr
     assert [round(h.y) for h in hits] == [200, 160]
     hits, _ = run({20: [a], 21: [(420.0, 200.0, 40.0, 1.3)]})  # 120 px away: another laser
     assert len(hits) == 2
+
+
+def weak_onset_then(next_spot):
+    """A weak onset (score 5.6, unconfirmed: noise-like) in frame 20, then ``next_spot``
+    in frame 21 with no light at the onset's centre; the hits (onset frame, x, y)."""
+    from sensors.detection import Detections, Spot
+    from sensors.latch import HitLatch
+
+    def frame(i):
+        return Frame(np.zeros((480, 640), np.uint8), i, None, int(i * 1e9 / 30), 0.5 / 30)
+
+    def dets(i, spots):
+        d = Detections(spots, frame_index=i)
+        d.confirms = lambda x, y: False
+        return d
+
+    weak = Spot(300.0, 200.0, 50.0, 9, 5.6, (298, 198, 5, 5), 60.0, confirmed=False)
+    latch, hits = HitLatch(), []
+    for i, spots in ((19, []), (20, [weak]), (21, [next_spot]), (22, []), (23, [])):
+        hits += latch.update(dets(i, spots), frame(i))
+    return [(h.onset_index, round(h.x, 1), round(h.y, 1)) for h in hits + latch.flush()]
+
+
+def test_a_weak_onset_is_continued_by_a_dot_at_its_place_or_a_recoil_streak_but_not_by_a_dot_beside_it():
+    """A dim pulse that began in one exposure stays where it is in the next (0.1-0.6
+    px measured on room videos); recoil smears the next sight of it. A round dot
+    8.5 px away is a pulse of its own, and the noise-like onset is dropped (upside
+    down 45 slot 1012: the onset took a noise blob's frame and place)."""
+    from sensors.detection import Spot
+
+    dot_there = Spot(300.4, 200.2, 90.0, 12, 12.0, (298, 198, 5, 5), 300.0)
+    assert weak_onset_then(dot_there) == [(20, 300.0, 200.0)]
+    dot_beside = Spot(308.5, 200.0, 200.0, 12, 25.0, (306, 198, 5, 5), 800.0)
+    assert weak_onset_then(dot_beside) == [(21, 308.5, 200.0)]
+    streak = Spot(312.0, 200.0, 200.0, 40, 15.0, (311, 198, 20, 5), 900.0, is_streak=True, length_px=18.0,
+                  other_end=(330.0, 200.0), axis=(1.0, 0.0), motion_px=18.0)
+    assert weak_onset_then(streak) == [(20, 300.0, 200.0)]
