@@ -452,12 +452,13 @@ class SpotDetector(SpotShape, SecondLook):
             if lut is not None and (maybe is None or maybe[i]) and beside_large(lut, labels, i, st[i][:4], cfg.large_margin_px):
                 reject(i, Reject.BESIDE_LARGE)  # a person's outline, a lamp: not trusted
                 continue
-            if busy_at(xa + bx + bw / 2, ya + by + bh / 2) and not self._stepped((xa + bx, ya + by, bw, bh)):
+            score = float(peaks[i]) * cfg.k_sigma * self.k_scale  # in sigmas (or floor-limited sigmas)
+            # (the uniform-step test only for what could be a spot: ~25 such candidates a frame in a busy room)
+            if busy_at(xa + bx + bw / 2, ya + by + bh / 2) and (score < cfg.k_peak * self.k_scale or not self._stepped((xa + bx, ya + by, bw, bh))):
                 reject(i, Reject.CHANGED_REGION)  # a person's badge or clothing, content being moved
                 continue
             gx, gy = bx + xa, by + ya
             sub_lab = labels[by: by + bh, bx: bx + bw] == i
-            score = float(peaks[i]) * cfg.k_sigma * self.k_scale  # in sigmas (or floor-limited sigmas)
             if score < cfg.k_peak * self.k_scale * self.tail_factor(xa + bx + bw / 2, ya + by + bh / 2):
                 reject(i, Reject.WEAK, score)
                 continue

@@ -40,6 +40,12 @@ def stepped_uniformly(now: np.ndarray, then: np.ndarray, ratio: float, var: np.n
     if x1 - x0 < 2 * REACH_PX or y1 - y0 < 2 * REACH_PX:
         return False  # at the image's edge: too little to judge
     d = now[y0:y1, x0:x1] - then[y0:y1, x0:x1] * np.float32(ratio)
+    # most candidates asked are on a person (spread 5-18 sigmas): a quarter of the
+    # samples and the spot's own pixel's variance tell at a quarter of the cost
+    sub = d[::2, ::2].ravel()
+    sd0 = float(np.sqrt(2.0 * var[min(H - 1, y + h // 2), min(W - 1, x + w // 2)]))
+    if 1.4826 * float(median(np.abs(sub - median(sub)))) > 2.0 * K_SPREAD * sd0:
+        return False
     c = int(np.ceil(core_px))
     keep = np.ones(d.shape, bool)
     keep[max(0, y - c - y0): y + h + c - y0, max(0, x - c - x0): x + w + c - x0] = False
