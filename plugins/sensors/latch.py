@@ -41,6 +41,7 @@ import numpy as np
 
 from .detection import Candidate, Detections, Reject, Spot
 from .frames import Frame, exposure_midpoint_ns
+from .recoil_prior import RecoilPrior
 
 
 @dataclass
@@ -124,6 +125,7 @@ class HitLatch:
         self._last_arrival: int | None = None
         self._last_index: int | None = None
         self._weak: tuple[list, Frame | None] = ([], None)  # the last frame's candidates in _EARLIER, and that frame
+        self._recoil = RecoilPrior()  # which way this session's smears run (orients a lone uniform one)
 
     def update(self, spots: list[Spot], frame: Frame) -> list[Hit]:
         cfg = self.config
@@ -152,6 +154,7 @@ class HitLatch:
                 tr.provisional = False
                 if tr.pending:
                     self._orient(tr, best)
+                    self._recoil.add((tr.first.x, tr.first.y), (best.x, best.y))  # its start now known
                 if tr.pending or (cfg.emit == "onset" and not tr.emitted):
                     hits.append(self._emit(tr))
                 x, y = _leading_point(best, tr.last_x, tr.last_y)
@@ -172,6 +175,10 @@ class HitLatch:
                         obs=[(t_mid, s.x, s.y, s.position_sd_px)], lead=self._lead(s, (s.x, s.y), far, frame))
             self._tracks.append(tr)
             tr.provisional = not s.confirmed
+            if s.is_streak and not s.ambiguous and s.other_end:
+                self._recoil.add((s.x, s.y), s.other_end)  # a clearly brighter end: where it began
+            elif not s.is_streak and s.bright_end:
+                self._recoil.add(s.bright_end, (s.x, s.y))
             earlier = self._earlier_start(s, prev_index, frame.index)
             if earlier is not None:
                 self._start_earlier(tr, *earlier)
@@ -201,6 +208,8 @@ class HitLatch:
                 if not tr.emitted and not tr.provisional:  # a pending streak that did not continue, or pulse_end
                     if tr.pending and tr.n_frames == 1 and not tr.first.is_streak and tr.first.bright_end:
                         _move_start(tr, *tr.first.bright_end)  # a short smear alone: where the beam dwelt
+                    elif tr.pending and tr.n_frames == 1:
+                        self._orient_by_prior(tr)
                     hits.append(self._emit(tr))
                 continue
             keep.append(tr)
@@ -341,6 +350,20 @@ class HitLatch:
             rejected.append(Candidate(exposure_midpoint_ns(tr.first_frame), s.x, s.y, Reject.UNCONFIRMED,
                                       round(s.sigma_score, 2), tr.first_frame.index))
 
+    def _orient_by_prior(self, tr: _Track) -> None:
+        """A uniform smear seen once alone (no continuation, no brighter end): it
+        began at the end the session's other smears begin at (``recoil_prior``), if
+        they agree and its axis lies along theirs; else it stays where it was measured."""
+        s = tr.first
+        fwd = self._recoil.forward(s.axis if s.other_end is None else _unit(s.x, s.y, *s.other_end))
+        if fwd is None:
+            return
+        if s.other_end is None:
+            h = s.motion_px / 2
+            _move_start(tr, s.x - fwd[0] * h, s.y - fwd[1] * h)
+        elif (s.other_end[0] - s.x) * fwd[0] + (s.other_end[1] - s.y) * fwd[1] < 0:
+            _move_start(tr, *s.other_end, other_end=(s.x, s.y), ambiguous=False)
+
     @staticmethod
     def _orient(tr: _Track, cont: Spot) -> None:
         """An ambiguous first streak, continued by ``cont``: it began at the end away from it."""
@@ -394,6 +417,11 @@ _LEAD_SAMPLES = np.linspace(0.0, 1.0, 9)[1:]
 # candidates a smear of the next frame may have begun as: too dim for a spot, or a
 # short smear whose ring lay on its own light
 _EARLIER = (Reject.WEAK, Reject.LOCAL_CHANGE)
+
+
+def _unit(ax: float, ay: float, bx: float, by: float) -> tuple[float, float]:
+    d = math.hypot(bx - ax, by - ay) or 1.0
+    return (bx - ax) / d, (by - ay) / d
 
 
 def _move_start(tr: _Track, x: float, y: float, **changes) -> None:

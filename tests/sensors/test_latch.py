@@ -209,3 +209,50 @@ def test_a_weak_onset_is_continued_by_a_dot_at_its_place_or_a_recoil_streak_but_
     streak = Spot(312.0, 200.0, 200.0, 40, 15.0, (311, 198, 20, 5), 900.0, is_streak=True, length_px=18.0,
                   other_end=(330.0, 200.0), axis=(1.0, 0.0), motion_px=18.0)
     assert weak_onset_then(streak) == [(20, 300.0, 200.0)]
+
+
+def smears_then_a_lone_uniform_one(directions):
+    """Streaks with a clear start, one every 10 frames, running along ``directions``
+    (unit vectors), then an ambiguous (uniform) streak from (300, 260) up to (300,
+    240) measured with its brighter end at the top, seen once alone. Its hit (x, y)."""
+    from sensors.detection import Detections, Spot
+    from sensors.latch import HitLatch
+
+    def frame(i):
+        return Frame(np.zeros((480, 640), np.uint8), i, None, int(i * 1e9 / 30), 0.5 / 30)
+
+    def streak(x0, y0, x1, y1, ambiguous):
+        n = np.hypot(x1 - x0, y1 - y0)
+        return Spot(x0, y0, 200.0, 60, 20.0, (int(min(x0, x1)), int(min(y0, y1)), 20, 20), 900.0, is_streak=True,
+                    length_px=n, other_end=(x1, y1), axis=((x1 - x0) / n, (y1 - y0) / n), motion_px=n, ambiguous=ambiguous)
+
+    script = {10 * (k + 1): streak(100.0 + 60 * k, 300.0, 100.0 + 60 * k + 20 * dx, 300.0 + 20 * dy, False)
+              for k, (dx, dy) in enumerate(directions)}
+    lone = 10 * (len(directions) + 1)
+    script[lone] = streak(300.0, 240.0, 300.0, 260.0, True)
+    latch, hits = HitLatch(), []
+    for i in range(lone + 5):
+        hits += latch.update(Detections([script[i]] if i in script else [], frame_index=i), frame(i))
+    hits += latch.flush()
+    return [(round(h.x), round(h.y)) for h in hits if h.onset_index == lone]
+
+
+def test_a_lone_uniform_smear_begins_where_the_session_s_smears_begin():
+    """Six smears whose start was seen ran up (the muzzle flips up): the lone uniform
+    one, brighter at its top by chance, began at its bottom. When the smears seen
+    before run every which way, it stays at the end it was measured with."""
+    up = [(np.sin(a), -np.cos(a)) for a in (-0.3, -0.1, 0.0, 0.1, 0.2, 0.3)]
+    assert smears_then_a_lone_uniform_one(up) == [(300, 260)]
+    anyway = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (0.7, 0.7), (-0.7, -0.7)]
+    assert smears_then_a_lone_uniform_one(anyway) == [(300, 240)]
+    assert smears_then_a_lone_uniform_one(up[:4]) == [(300, 240)]  # too few to trust yet
+
+
+def test_the_recoil_prior_turns_an_axis_the_way_smears_run():
+    from sensors.recoil_prior import RecoilPrior
+
+    p = RecoilPrior()
+    for k in range(5):
+        p.add((0.0, 10.0), (0.5 * (k - 2), 0.0))  # upwards, a little either side
+    assert p.forward((0.0, 1.0)) == (-0.0, -1.0) and p.forward((0.0, -1.0)) == (0.0, -1.0)
+    assert p.forward((1.0, 0.0)) is None  # across the way they run: no say
