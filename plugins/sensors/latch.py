@@ -356,30 +356,21 @@ class HitLatch:
         they agree and its axis lies along theirs; else it stays where it was measured."""
         s = tr.first
         fwd = self._recoil.forward(s.axis if s.other_end is None else _unit(s.x, s.y, *s.other_end))
-        if fwd is None:
-            return
-        if s.other_end is None:
-            h = s.motion_px / 2
-            _move_start(tr, s.x - fwd[0] * h, s.y - fwd[1] * h)
-        elif (s.other_end[0] - s.x) * fwd[0] + (s.other_end[1] - s.y) * fwd[1] < 0:
-            _move_start(tr, *s.other_end, other_end=(s.x, s.y), ambiguous=False)
+        if fwd is not None:
+            _start_behind(tr, fwd)
 
     @staticmethod
     def _orient(tr: _Track, cont: Spot) -> None:
         """An ambiguous first streak, continued by ``cont``: it began at the end away from it."""
         s = tr.first
         cx, cy = cont.x, cont.y
-        if s.other_end is None:  # a short smear: its start is half its length back from the centroid
+        if s.other_end is None:  # a short smear: the beam moved along its axis towards cont
             ux, uy = s.axis
-            if (cx - s.x) * ux + (cy - s.y) * uy < 0:
-                ux, uy = -ux, -uy
-            h = s.motion_px / 2
-            _move_start(tr, s.x - ux * h, s.y - uy * h)
+            _start_behind(tr, (ux, uy) if (cx - s.x) * ux + (cy - s.y) * uy >= 0 else (-ux, -uy))
             return
         a, b = (s.x, s.y), s.other_end
-        if math.hypot(a[0] - cx, a[1] - cy) < math.hypot(b[0] - cx, b[1] - cy):
-            _move_start(tr, *b, other_end=a, ambiguous=False)
-            tr.last_x, tr.last_y = a
+        # towards the end nearer cont
+        _start_behind(tr, _unit(*b, *a) if math.hypot(a[0] - cx, a[1] - cy) < math.hypot(b[0] - cx, b[1] - cy) else _unit(*a, *b))
 
     def _hit(self, tr: _Track, held: bool) -> Hit:
         s, f = tr.first, tr.first_frame
@@ -417,6 +408,21 @@ _LEAD_SAMPLES = np.linspace(0.0, 1.0, 9)[1:]
 # candidates a smear of the next frame may have begun as: too dim for a spot, or a
 # short smear whose ring lay on its own light
 _EARLIER = (Reject.WEAK, Reject.LOCAL_CHANGE)
+
+
+def _start_behind(tr: _Track, fwd: tuple[float, float]) -> None:
+    """The pulse's first smear ran along ``fwd`` (a unit vector): it began at the end
+    behind it. A short smear's start is half its length back from the centroid; a
+    streak whose measured start lies ahead swaps its ends (and the track's last
+    position is then the other one)."""
+    s = tr.first
+    if s.other_end is None:
+        h = s.motion_px / 2
+        _move_start(tr, s.x - fwd[0] * h, s.y - fwd[1] * h)
+    elif (s.other_end[0] - s.x) * fwd[0] + (s.other_end[1] - s.y) * fwd[1] < 0:
+        a = (s.x, s.y)
+        _move_start(tr, *s.other_end, other_end=a, ambiguous=False)
+        tr.last_x, tr.last_y = a
 
 
 def _unit(ax: float, ay: float, bx: float, by: float) -> tuple[float, float]:
