@@ -42,6 +42,7 @@ import numpy as np
 
 from .detection_types import Candidate, Detections, DetectorConfig, Reject, Spot, stamp  # noqa: F401 (the public API)
 from .frames import Frame, exposure_midpoint_ns
+from .block_grid import block_phase
 from .change_mask import ChangeMask
 from .noise_tail import DarkExceedances, NoiseTailMap, NoiseTailMeter
 from .order_stats import median
@@ -91,6 +92,7 @@ class SpotDetector(SpotShape, SecondLook):
         self._dark = DarkExceedances()
         self._pooled = PooledSpread()  # the neighbourhood floor of the spread (thresholds, noise tail)
         self._pix_ratio = 2.0  # raw pixel sigma / filtered sigma (2 for MJPG noise, 3 for white): measured at warm-up
+        self._blocks: tuple[int, int] | None = None  # where the JPEG blocks begin (x, y mod 8): measured at warm-up
 
     # -- public -------------------------------------------------------------
 
@@ -142,6 +144,7 @@ class SpotDetector(SpotShape, SecondLook):
         z = np.zeros_like(mean)
         raw = np.stack([np.asarray(im, np.float32)[_SPARSE] for im in images])
         self._pix_ratio = _noise_ratio(raw, stack[(slice(None),) + _SPARSE])
+        self._blocks = block_phase(np.asarray(images[-1], np.float32) - np.asarray(images[0], np.float32))
         self._bg = _Background(mean=mean, var=np.maximum(var, floor).astype(np.float32), excess=z, n=cfg.warmup_frames)
         self._refresh_excess(slice(None))
         self._last_gain = 1.0
@@ -277,6 +280,7 @@ class SpotDetector(SpotShape, SecondLook):
             self._bg = _Background(mean=filt.copy(), var=z, excess=z.copy(), n=1)
             self._sum2 = np.zeros(filt.shape, np.float64)
             self._samples = [(img[_SPARSE].astype(np.float32), filt[_SPARSE])]
+            self._first_raw = img.astype(np.float32)
             return
         self._samples.append((img[_SPARSE].astype(np.float32), filt[_SPARSE]))
         bg = self._bg
@@ -293,7 +297,8 @@ class SpotDetector(SpotShape, SecondLook):
             bg.var = np.maximum(var, floor).astype(np.float32)
             raw, flt = (np.stack(v) for v in zip(*self._samples))
             self._pix_ratio = _noise_ratio(raw, flt)
-            del self._sum2, self._samples
+            self._blocks = block_phase(img.astype(np.float32) - self._first_raw)
+            del self._sum2, self._samples, self._first_raw
             self._refresh_excess(slice(None))
             self._last_gain = 1.0
 

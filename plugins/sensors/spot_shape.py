@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 from scipy.ndimage import map_coordinates
 
+from .block_grid import block_span
 from .detection_types import Reject, Spot
 from .order_stats import median, percentile
 from .uniform_step import stepped_uniformly
@@ -172,13 +173,24 @@ class SpotShape:
             # brightest pixel against the mean of its 3x3: 1.2-1.7 for a PSF of sigma
             # 1.1-1.8 px, 9 for one hot pixel (1.4-2.6 once MJPG has smeared it)
             py, px = np.unravel_index(int(np.argmax(np.where(core, patch, -np.inf))), patch.shape)
-            nb = patch[max(0, py - 1): py + 2, max(0, px - 1): px + 2]
+            nb = float(patch[max(0, py - 1): py + 2, max(0, px - 1): px + 2].mean())
+            if self._blocks is not None:
+                # JPEG keeps a hot pixel's light inside its 8x8 block, and a hard-compressed
+                # spot may have lost what lay across the block's edge: the neighbours
+                # within the block speak for a spot too
+                nb = max(nb, float(patch[self._in_block(py, y0, 1), self._in_block(px, x0, 0)].mean()))
             # (by more than the noise could make it: with white sensor noise a dim
             # dot's brightest pixel scatters well above its 3x3 mean)
             # (unsmeared, with white noise, one hot pixel stands out more: ratio x k_scale)
-            if patch[py, px] - m - cfg.speck_ratio * self.k_scale * (float(nb.mean()) - m) > 2.5 * sd_pix:
+            if patch[py, px] - m - cfg.speck_ratio * self.k_scale * (nb - m) > 2.5 * sd_pix:
                 return Reject.SPECK
         return ""
+
+    def _in_block(self, i: int, origin: int, axis: int) -> slice:
+        """Pixel ``i`` of a patch starting at ``origin`` and its neighbours along one
+        axis (0: x) that lie in its JPEG block."""
+        start, end = block_span(self._blocks[axis], origin + i)
+        return slice(max(i - 1, start - origin, 0), min(i + 2, end - origin))
 
     def _measure(self, img, gain, level, gx, gy, bw, bh, area, score, comp=None) -> Spot | None:
         """Sub-pixel centroid (or streak start) from the raw image over a component."""
