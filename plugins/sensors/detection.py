@@ -48,7 +48,7 @@ from .noise_tail import DarkExceedances, NoiseTailMap, NoiseTailMeter
 from .order_stats import median
 from .spread import PooledSpread
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
-from .second_look import SecondLook
+from .second_look import STALE_REASONS, SecondLook
 from .spot_shape import SpotShape
 
 
@@ -428,7 +428,10 @@ class SpotDetector(SpotShape, SecondLook):
         large = (sa > cfg.max_spot_area) | (sw > cfg.max_spot_extent_px) | (sh > cfg.max_spot_extent_px) | escapes
 
         def reject(i, reason, score=0.0, at=None):
-            if len(rejected) < cfg.max_rejected:
+            # (the audit keeps max_rejected a frame, but the second look needs every
+            # candidate a stale background may have hidden: in a busy room people's
+            # outlines filled the audit's share and hid the pulses after them)
+            if len(rejected) < cfg.max_rejected or reason in STALE_REASONS:
                 x, y = at or (xa + sx[i] + sw[i] / 2 - 0.5, ya + sy[i] + sh[i] / 2 - 0.5)
                 box = (int(xa + sx[i]), int(ya + sy[i]), int(sw[i]), int(sh[i]))
                 rejected.append(Candidate(0, float(x), float(y), reason, round(float(score), 2), bbox=box))

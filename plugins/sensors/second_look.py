@@ -25,7 +25,7 @@ from .detection_types import Candidate, Reject, Spot, stamp
 from .frames import exposure_midpoint_ns
 
 # Rejections that can come from a stale background rather than from the frame.
-_STALE_REASONS = (Reject.TOO_LARGE, Reject.BESIDE_LARGE, Reject.CHANGED_REGION)
+STALE_REASONS = (Reject.TOO_LARGE, Reject.BESIDE_LARGE, Reject.CHANGED_REGION)
 # The frame's ring around a pixel: between these box sizes (px), beyond the
 # wings of the widest declared spot after the 3x3 filter (~5 % of its peak at 4.5 px).
 _RING_INNER, _RING_OUTER = 9, 17
@@ -39,7 +39,7 @@ class SecondLook:
         background, not the frame, has changed, measured against the frame's own
         ring. ``level`` is overwritten there; found candidates leave ``rejected``."""
         change = self._change
-        stale = [c for c in rejected if c.reason in _STALE_REASONS and c.bbox is not None
+        stale = [c for c in rejected if c.reason in STALE_REASONS and c.bbox is not None
                  and not change.moving_at(c.bbox[0] + c.bbox[2] / 2, c.bbox[1] + c.bbox[3] / 2)]
         if not stale:
             return []

@@ -18,7 +18,7 @@ DOT = (204.0, 220.0)  # 4 px inside the patch's left edge
 VANISH, DOT_ON, DOT_OFF = 20, 27, 33  # frame numbers after priming
 
 
-def stale_patch_run():
+def stale_patch_run(config=None):
     """Content shown while the background was learned vanishes; a few frames later,
     while the background still holds it (its edges stay unlearned for ~0.8 s in a
     quiet room), a held dot comes on beside its former edge. The frame itself is
@@ -31,7 +31,7 @@ def stale_patch_run():
             img[PATCH] += 40.0
         return img
 
-    det = SpotDetector(DetectorConfig())
+    det = SpotDetector(config or DetectorConfig())
     det.prime([finish(screen(i, True), 2.0) for i in range(15)])
     latch, hits, out = HitLatch(), [], []
     for k in range(40):
@@ -65,6 +65,17 @@ def test_without_the_second_look_that_dot_is_turned_down(monkeypatch):
     _, reasons = frames[DOT_ON]
     assert frames[DOT_ON][0] == [] and reasons & {Reject.BESIDE_LARGE, Reject.TOO_LARGE, Reject.CHANGED_REGION}, reasons
     assert hits == []
+
+
+def test_the_audits_share_of_rejections_does_not_decide_what_the_second_look_sees():
+    """The audit keeps ``max_rejected`` candidates a frame; in a busy room people's
+    outlines filled that share and the stale candidates after them never had their
+    second look (busy room seed 48 written once: 4 misses). With a share of none the
+    dot is still found, and the audit still keeps none."""
+    frames, hits = stale_patch_run(DetectorConfig(max_rejected=0))
+    assert [len(spots) for spots, _ in frames[DOT_ON:DOT_OFF]] == [1] * (DOT_OFF - DOT_ON)
+    assert all(reasons == set() for _, reasons in frames)
+    assert [(h.onset_index, round(h.x), round(h.y)) for h in hits] == [(15 + DOT_ON, 204, 220)]
 
 
 def rising_dots(first_amplitude=7.0):
