@@ -46,7 +46,7 @@ from .block_grid import block_phase
 from .change_mask import ChangeMask
 from .noise_tail import DarkExceedances, NoiseTailMap, NoiseTailMeter
 from .order_stats import median
-from .spread import PooledSpread
+from .spread import PooledSpread, noise_ratio
 from .components import beside_large, label_window, maybe_beside, peak_ratios, search_windows
 from .second_look import STALE_REASONS, SecondLook
 from .spot_shape import SpotShape
@@ -98,12 +98,10 @@ class SpotDetector(SpotShape, SecondLook):
 
     @property
     def k_scale(self) -> float:
-        """The thresholds are set for MJPG-decoded noise, which the 3x3 filter cuts
-        only ~1.9-2.1x; white sensor noise it cuts 3x, so a dot scores ~1.5x higher
-        against the same pixel noise and the thresholds scale up by 1.25x
-        (k_sigma 4.5 -> 5.6, k_peak 5.5 -> 6.9), keeping noise out (none in 10
-        minutes of white noise with a walking blob and flicker) while a 6-sigma
-        dot is still found (1.35 lost 9 % of them once the spread was pooled)."""
+        """The thresholds are set for MJPG-decoded noise (the 3x3 filter cuts it ~2x);
+        white sensor noise it cuts 3x, so a dot scores ~1.5x higher against the same
+        pixel noise: thresholds x1.25 (k_peak 5.5 -> 6.9; no noise hit in 10 minutes of
+        white noise, a 6-sigma dot still found; 1.35 lost 9 % of them)."""
         return self._k_scale
 
     @property
@@ -115,10 +113,9 @@ class SpotDetector(SpotShape, SecondLook):
         # k_scale is read a dozen times per candidate: computed once here
         self._ratio = float(value)
         self._k_scale = float(np.clip(self._ratio / 2.1, 1.0, 1.25))
-        # JPEG rings round a dot in proportion to its contrast, and more the harder the
-        # video was compressed, which also smooths its noise (the ratio falls): 0.045 of
-        # the peak at a webcam's ~q90 (ratio ~2), ~0.1 once OpenCV's MJPG writer has
-        # compressed it (ratio ~1.45; measured on rendered videos), none for white noise
+        # JPEG rings round a dot in proportion to its contrast, the more the harder it
+        # compressed (the ratio falls): 0.045 of the peak at a webcam's ~q90 (ratio ~2),
+        # ~0.1 after OpenCV's MJPG writer (ratio ~1.45, rendered videos), none for white noise
         self._ringing_scale = float(np.clip((2.0 / self._ratio) ** 2.5, 0.25, 2.5))
 
     def reset(self) -> None:
@@ -143,7 +140,7 @@ class SpotDetector(SpotShape, SecondLook):
         floor = max(cfg.min_spread_dn**2, float(np.median(var)))
         z = np.zeros_like(mean)
         raw = np.stack([np.asarray(im, np.float32)[_SPARSE] for im in images])
-        self._pix_ratio = _noise_ratio(raw, stack[(slice(None),) + _SPARSE])
+        self._pix_ratio = noise_ratio(raw, stack[(slice(None),) + _SPARSE])
         self._blocks = block_phase(np.asarray(images[-1], np.float32) - np.asarray(images[0], np.float32))
         self._bg = _Background(mean=mean, var=np.maximum(var, floor).astype(np.float32), excess=z, n=cfg.warmup_frames)
         self._refresh_excess(slice(None))
@@ -154,11 +151,16 @@ class SpotDetector(SpotShape, SecondLook):
         below = self._dark(resid, self._bg.var_eff)
         if not changed:  # the whole video's reading: quiet frames only
             self.noise_tail.add(below)
+            if self.noise_tail.factor > 1.0:
+                self.noise_map.reference = self.noise_tail.rate
         self.noise_map.add(below)
 
-    def tail_factor(self, x: float, y: float) -> float:
-        """How much the acceptance thresholds rise at (x, y) for the noise's measured tail."""
-        return max(self.noise_tail.factor, self.noise_map.factor_at(x, y))
+    def tail_rise(self, x: float, y: float) -> tuple[float, bool]:
+        """How much the acceptance thresholds rise at (x, y) for the noise's measured tail:
+        the whole video's, times a cell's beyond it; and whether the cell's is 1 (then
+        a candidate under the raised k_peak may still be a spot, with ``k_tail_support``)."""
+        local = self.noise_map.factor_at(x, y)
+        return self.noise_tail.factor * local, local == 1.0
 
     def spread(self) -> np.ndarray | None:
         """Current per-pixel background spread of the filtered image (for diagnostics)."""
@@ -296,7 +298,7 @@ class SpotDetector(SpotShape, SecondLook):
             floor = max(cfg.min_spread_dn**2, 0.5 * float(np.median(var)))
             bg.var = np.maximum(var, floor).astype(np.float32)
             raw, flt = (np.stack(v) for v in zip(*self._samples))
-            self._pix_ratio = _noise_ratio(raw, flt)
+            self._pix_ratio = noise_ratio(raw, flt)
             self._blocks = block_phase(img.astype(np.float32) - self._first_raw)
             del self._sum2, self._samples, self._first_raw
             self._refresh_excess(slice(None))
@@ -467,7 +469,11 @@ class SpotDetector(SpotShape, SecondLook):
                 continue
             gx, gy = bx + xa, by + ya
             sub_lab = labels[by: by + bh, bx: bx + bw] == i
-            if score < cfg.k_peak * self.k_scale * self.tail_factor(xa + bx + bw / 2, ya + by + bh / 2):
+            # (between k_peak and k_peak x the noise tail's factor: a spot only with light
+            # in an adjacent exposure too, k_tail_support sigmas at its centre)
+            rise, soft = self.tail_rise(xa + bx + bw / 2, ya + by + bh / 2)
+            tail = score < cfg.k_peak * self.k_scale * rise
+            if score < cfg.k_peak * self.k_scale or (tail and not (soft and cfg.k_tail_support > 0)):
                 reject(i, Reject.WEAK, score)
                 continue
             spot = self._measure(img, gain, level, gx, gy, bw, bh, area, score, sub_lab)
@@ -485,17 +491,10 @@ class SpotDetector(SpotShape, SecondLook):
             if not self._is_new(gain, loc, gx - xa, gy - ya, sub_lab, spot, back):
                 reject(i, Reject.STATIC, score, (spot.x, spot.y))
                 continue
+            spot.support_k = cfg.k_tail_support if tail else 0.0
             spot.confirmed = self._confirmed(spot)
             spots.append(spot)
         return spots
 
 
 _SPARSE = (slice(4, None, 8), slice(4, None, 8))  # pixels sampled to measure the noise's correlation
-
-
-def _noise_ratio(raw: np.ndarray, filt: np.ndarray) -> float:
-    """Raw pixel sigma / 3x3-filtered sigma over a frame stack (3 for white noise,
-    ~2 for MJPG-decoded noise, which is spatially correlated)."""
-    r = np.median(raw.std(axis=0))
-    f = np.median(filt.std(axis=0))
-    return float(np.clip(r / f, 1.0, 3.0)) if f > 0 else 3.0

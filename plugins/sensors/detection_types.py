@@ -62,6 +62,12 @@ class DetectorConfig:
     # light in the exposure before or after it.
     k_confirm: float = 6.0  # an onset scoring below this needs light at its centre in an adjacent exposure ...
     k_support: float = 2.0  # ... of this many sigmas (3x3-filtered residual at the centre pixel)
+    # A candidate that clears k_peak but not k_peak raised for the noise's measured tail
+    # (a hard-compressed video: OpenCV's writer) is a spot only with this many sigmas at
+    # its centre in the exposure before or after it (0: turned down as weak). Noise
+    # blobs of such video are one exposure each: the tail's own rate at 4 sigmas was
+    # 1.6-2.4e-3 per pixel, while a dim pulse split over two exposures shows 4.5-7 in both.
+    k_tail_support: float = 4.0
 
     @classmethod
     def from_dict(cls, values: dict | None, where: str = "detector settings") -> "DetectorConfig":
@@ -114,6 +120,7 @@ class Spot:
     width_px: float = 0.0  # sigma across the major axis (the PSF's, for a round dot)
     ambiguous: bool = False  # a streak whose two ends are about equally bright (a uniform smear)
     confirmed: bool = True  # False: a weak onset with no light there in the last exposure (the latch waits a frame)
+    support_k: float = 0.0  # > 0: the light (sigmas) an adjacent exposure must hold at its centre (``k_tail_support``)
     bright_end: tuple[float, float] | None = None  # a short smear's clearly brighter end (where an accelerating muzzle flip began)
     frame_level: bool = False  # measured against the frame's own ring: the background was stale there (``second_look``)
 

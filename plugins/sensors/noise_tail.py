@@ -97,6 +97,7 @@ class NoiseTailMap:
         self._below: np.ndarray | None = None  # exponentially weighted counts per cell
         self._n: np.ndarray | None = None
         self._factors: np.ndarray | None = None
+        self._reference = REFERENCE_RATE
         self._cell_px = (CELL[0] * GRID[0].step, CELL[1] * GRID[1].step)
 
     def add(self, below: np.ndarray) -> None:
@@ -117,12 +118,25 @@ class NoiseTailMap:
         self._factors = None  # computed when a candidate asks (most frames have none)
 
     @property
+    def reference(self) -> float:
+        """The rate a cell's is measured against: the video's own (``NoiseTailMeter.rate``,
+        at least ``REFERENCE_RATE``), so that only a local excess raises a cell's
+        thresholds beyond what the whole video's tail already did."""
+        return self._reference
+
+    @reference.setter
+    def reference(self, rate: float) -> None:
+        rate = max(REFERENCE_RATE, float(rate))
+        if rate != self._reference:
+            self._reference, self._factors = rate, None
+
+    @property
     def factors(self) -> np.ndarray | None:
         """Per cell, >= 1 (None before the first frame)."""
         if self._factors is None and self._below is not None:
             k, n = self._below * MAP_FRAMES, self._n * MAP_FRAMES  # counts and samples in the memory
             lower = np.where(k > 0, gammaincinv(np.maximum(k, 1e-9), CONFIDENCE), 0.0) / np.maximum(n, 1.0)
-            self._factors = factors_for(lower)
+            self._factors = factors_for(lower, reference=self._reference)
         return self._factors
 
     def factor_at(self, x: float, y: float) -> float:
@@ -134,15 +148,15 @@ class NoiseTailMap:
         return float(f[i, j])
 
 
-def factors_for(rates: np.ndarray) -> np.ndarray:
+def factors_for(rates: np.ndarray, reference: float = REFERENCE_RATE) -> np.ndarray:
     """Threshold factors for measured exceedance rates below -Z: the ratio of the
     Gaussian levels whose tail has the reference rate and the measured rate
     (1 at or below the reference, or for NaN; at most ``MAX_FACTOR``)."""
     rates = np.asarray(rates, float)
-    hot = rates > REFERENCE_RATE
+    hot = rates > reference
     f = np.ones_like(rates)
     if hot.any():
-        f[hot] = np.minimum(MAX_FACTOR, ndtri(1.0 - REFERENCE_RATE) / ndtri(1.0 - np.minimum(rates[hot], 0.4)))
+        f[hot] = np.minimum(MAX_FACTOR, ndtri(1.0 - reference) / ndtri(1.0 - np.minimum(rates[hot], 0.4)))
     return f
 
 

@@ -54,13 +54,14 @@ class SpotShape:
         (a pulse that began in it too dim to be a spot). Else the latch waits for the
         next exposure (``Detections.confirms``)."""
         cfg = self.config
-        # (not raised with the noise tail: where k_peak rose, its rise already did this job)
-        if spot.sigma_score >= cfg.k_confirm * self.k_scale:
+        # (not raised with the noise tail: where k_peak rose, its rise already did this
+        # job, and a spot below the raised k_peak needs the stronger support_k)
+        if spot.sigma_score >= cfg.k_confirm * self.k_scale and not spot.support_k:
             return True
         if len(self._history) < 2 or self._continues_last(spot):
             return True
         _, g_then, then = self._history[-2]
-        return self._excess_sigmas(then, g_then, spot.x, spot.y) >= cfg.k_support
+        return self._excess_sigmas(then, g_then, spot.x, spot.y) >= max(cfg.k_support, spot.support_k)
 
     def _stepped(self, bbox) -> bool:
         """Whether the surroundings of the component at ``bbox`` changed, since the
@@ -77,10 +78,10 @@ class SpotShape:
         return float(filt[yi, xi] - gain * bg.mean[yi, xi]) / float(np.sqrt(max(bg.var_eff[yi, xi], 1e-6)))
 
     def _confirms_in(self, resid):
-        """(x, y) -> whether this exposure has ``k_support`` sigmas at that pixel
-        (``resid`` = filtered - gain x mean): the latch's second look at a weak onset."""
+        """(x, y[, need]) -> whether this exposure has ``k_support`` (or ``need``) sigmas
+        at that pixel (``resid`` = filtered - gain x mean): the latch's second look at a weak onset."""
         k = self.config.k_support
-        return lambda x, y: self._excess_sigmas(resid, 0.0, x, y) >= k
+        return lambda x, y, need=0.0: self._excess_sigmas(resid, 0.0, x, y) >= max(k, need)
 
     def _pixel_sd(self, yi: int, xi: int) -> float:
         """The raw pixel's spread the ring tests assume: its own, but never far above
@@ -106,7 +107,7 @@ class SpotShape:
         H, W = img.shape
         if not spot.saturated and spot.width_px > 1.15 * hi + 0.2:
             return Reject.TOO_WIDE  # (a streak's width is its PSF's too)
-        if not spot.is_streak and spot.width_px < cfg.narrow_width_px and spot.sigma_score < cfg.k_peak_narrow * self.k_scale * self.tail_factor(spot.x, spot.y):
+        if not spot.is_streak and spot.width_px < cfg.narrow_width_px and spot.sigma_score < cfg.k_peak_narrow * self.k_scale * self.tail_rise(spot.x, spot.y)[0]:
             # MJPG noise at threshold comes in narrow blobs (sigma ~0.5 px); a dim
             # laser dot is wider (its core alone measures >= 0.65 px)
             return Reject.SPECK

@@ -58,3 +58,11 @@ def pooled_floor(var: np.ndarray) -> np.ndarray:
 def _pool(var: np.ndarray) -> np.ndarray:
     """POOL x POOL means, the image's edge replicated."""
     return cv2.blur(var, (POOL, POOL), borderType=cv2.BORDER_REPLICATE)
+
+
+def noise_ratio(raw: np.ndarray, filt: np.ndarray) -> float:
+    """Raw pixel sigma / 3x3-filtered sigma over a frame stack (3 for white noise,
+    ~2 for MJPG-decoded noise, which is spatially correlated)."""
+    r = np.median(raw.std(axis=0))
+    f = np.median(filt.std(axis=0))
+    return float(np.clip(r / f, 1.0, 3.0)) if f > 0 else 3.0

@@ -103,19 +103,23 @@ def test_a_video_written_by_opencvs_mjpg_writer_through_platform_detect(tmp_path
     assert sc.median_error_px <= 0.5, sc.line()
 
 
-def _map_after(frames, inflate_cells=(), factor_sd=1.6, seed=1):
-    """A NoiseTailMap fed Gaussian residuals of a known spread, some cells noisier than learned."""
+def _map_after(frames, inflate_cells=(), factor_sd=1.6, seed=1, everywhere=1.0, meter=None):
+    """A NoiseTailMap fed Gaussian residuals of a known spread, some cells noisier than learned
+    (and all of them ``everywhere`` x; ``meter``, if given, reads the same frames)."""
     from sensors.noise_tail import NoiseTailMap
 
     rng = np.random.default_rng(seed)
     m = NoiseTailMap()
     sd = 0.7
     var = np.full((480, 640), sd * sd, np.float32)
-    scale = np.ones((480, 640), np.float32)
+    scale = np.full((480, 640), everywhere, np.float32)
     for i, j in inflate_cells:  # 60 x 80 px cells
-        scale[i * 60:(i + 1) * 60, j * 80:(j + 1) * 80] = factor_sd
+        scale[i * 60:(i + 1) * 60, j * 80:(j + 1) * 80] = factor_sd * everywhere
     for _ in range(frames):
-        m.add(dark_exceedances((rng.normal(0.0, sd, (480, 640)) * scale).astype(np.float32), var))
+        below = dark_exceedances((rng.normal(0.0, sd, (480, 640)) * scale).astype(np.float32), var)
+        m.add(below)
+        if meter is not None:
+            meter.add(below)
     return m
 
 
@@ -147,3 +151,20 @@ def test_map_forgets_once_the_spread_is_learned_again():
     for _ in range(int(6 * MAP_FRAMES)):
         m.add(dark_exceedances(rng.normal(0.0, 0.7, (480, 640)).astype(np.float32), var))
     assert m.factors[0, 0] == 1.0
+
+
+def test_map_measures_a_cell_against_the_videos_own_tail():
+    """A hard-compressed video's tail reaches further everywhere; the meter has
+    raised the thresholds for that, so a cell rises beyond only where its own tail
+    outgrows the video's (changed content), not once more everywhere."""
+    meter = NoiseTailMeter()
+    m = _map_after(40, inflate_cells=[(2, 3)], everywhere=1.25, meter=meter)
+    assert meter.factor > 1.1  # the whole video's tail
+    assert (m.factors > 1.0).mean() > 0.9  # against the camera's reference nearly every cell reads it again
+    m.reference = meter.rate
+    hot = np.zeros((8, 8), bool)
+    hot[2, 3] = True
+    assert np.all(m.factors[~hot] == 1.0)
+    assert m.factors[2, 3] > 1.2
+    m.reference = 0.0  # never below the camera's reference
+    assert m.reference == noise_tail.REFERENCE_RATE

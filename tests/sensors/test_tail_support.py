@@ -1,0 +1,120 @@
+"""A dim pulse under k_peak raised for a heavy noise tail, confirmed by its other exposure.
+
+On a hard-compressed video (OpenCV's MJPG writer) the noise-tail meter raises
+k_peak ~1.3x; a dim pulse scoring between k_peak and the raised k_peak was
+turned down as weak (most of the misses on such videos). It is now a spot if
+an adjacent exposure holds ``k_tail_support`` sigmas at its centre: a pulse
+split over two exposures does, a noise blob of such video (one exposure) does
+not. Here the meter is fixed at a 1.3x reading, so the case is exact.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from sensors.detection import DetectorConfig, Reject, SpotDetector
+from sensors.frames import Frame
+from sensors.latch import HitLatch
+from sensors.noise_tail import NoiseTailMeter
+from sensors.synthetic_views import SpotScene, add_gaussian_spot, finish
+
+FPS = 30.0
+ONSET = 18
+PLACES = [(120.3 + 40 * k, 240.6) for k in range(10)]  # one dim pulse at each, in turn
+
+
+class HeavyTail(NoiseTailMeter):
+    """A meter that has read a tail reaching 1.3x further than the camera's (rate 1.5e-3)."""
+
+    def __init__(self):
+        super().__init__()
+        self.factor, self.samples, self.below = 1.3, 1_000_000, 1_500
+
+    def add(self, below):
+        pass
+
+
+def _mjpg(img):
+    return cv2.imdecode(cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])[1], cv2.IMREAD_GRAYSCALE)
+
+
+def dim_run(exposures=2, heavy=True, config=None, amplitude=7.5, then=8.0):
+    """Per place: a fresh detector, a dim dot from frame ONSET for ``exposures``
+    frames (``amplitude``, then ``then``: a pulse that began late in its first
+    exposure). Returns [(hits, scores at the onset, rejected reasons near it)]."""
+    scene = SpotScene(noise_sd=2.0, seed=1)
+    rng = np.random.default_rng(5)
+    out = []
+    for x, y in PLACES:
+        det = SpotDetector(config or DetectorConfig())
+        det.prime([_mjpg(finish(scene.background(i), 2.0, rng)) for i in range(15)])
+        if heavy:
+            det.noise_tail = HeavyTail()
+        latch, hits, scores, reasons = HitLatch(), [], [], set()
+        for i in range(15, ONSET + 4):
+            img = scene.background(i)
+            if ONSET <= i < ONSET + exposures:
+                add_gaussian_spot(img, x, y, amplitude if i == ONSET else then, 1.3)
+            frame = Frame(_mjpg(finish(img, 2.0, rng)), i, None, int(i * 1e9 / FPS), 1 / FPS)
+            d = det.process(frame)
+            if i == ONSET:
+                scores += [s.sigma_score for s in d if math.hypot(s.x - x, s.y - y) < 3]
+                scores += [c.sigma_score for c in d.rejected if math.hypot(c.x - x, c.y - y) < 3]
+            hits += latch.update(d, frame)
+            reasons |= {c.reason for c in d.rejected if math.hypot(c.x - x, c.y - y) < 3}
+        out.append((hits + latch.flush(), scores, reasons))
+    return out
+
+
+def _in_the_tail_zone(runs):
+    """The runs whose onset scored between k_peak and the raised k_peak (what this file
+    is about; noise scatters a dim dot's score by ~+-0.7 sigma): at least half of them."""
+    k = DetectorConfig().k_peak
+    zone = [(p, r) for p, r in zip(PLACES, runs) if len(r[1]) == 1 and k <= r[1][0] < 1.3 * k]
+    assert len(zone) >= len(runs) // 2, [r[1] for r in runs]
+    return zone
+
+
+def test_a_dim_pulse_over_two_exposures_is_one_hit_at_its_onset():
+    for (x, y), (hits, _, _) in _in_the_tail_zone(dim_run(exposures=2)):
+        assert [h.onset_index for h in hits] == [ONSET], hits
+        assert math.hypot(hits[0].x - x, hits[0].y - y) < 1.0  # (a 6-sigma dot: its centroid scatters ~0.2-0.5 px)
+
+
+def test_a_blob_of_one_exposure_is_no_hit():
+    for _, (hits, _, reasons) in _in_the_tail_zone(dim_run(exposures=1)):
+        assert hits == [] and Reject.UNCONFIRMED in reasons, (hits, reasons)
+
+
+def test_without_the_support_rule_the_raised_threshold_turns_it_down():
+    for _, (hits, _, reasons) in _in_the_tail_zone(dim_run(exposures=2, config=DetectorConfig(k_tail_support=0.0))):
+        # (its second exposure may clear the raised threshold on its own: a hit a frame late)
+        assert ONSET not in [h.onset_index for h in hits] and Reject.WEAK in reasons, (hits, reasons)
+
+
+def test_with_the_cameras_own_noise_one_exposure_is_a_hit():
+    """Where the tail is the camera's (the meter at 1) nothing changes: the same
+    dot clears k_peak and k_confirm in its one exposure."""
+    for hits, scores, _ in dim_run(exposures=1, heavy=False, amplitude=11.0):
+        assert scores[0] >= DetectorConfig().k_confirm
+        assert [h.onset_index for h in hits] == [ONSET], hits
+
+
+@pytest.mark.parametrize("need", [2.0, 4.0])
+def test_confirms_asks_for_the_light_it_is_told(need):
+    det = SpotDetector(DetectorConfig())
+    scene = SpotScene(noise_sd=2.0, seed=1)
+    rng = np.random.default_rng(2)
+    det.prime([_mjpg(finish(scene.background(i), 2.0, rng)) for i in range(15)])
+    img = scene.background(15)
+    add_gaussian_spot(img, 300.0, 200.0, 5.5, 1.3)  # a faint light: 2-4 sigmas at its centre
+    d = det.process(Frame(_mjpg(finish(img, 2.0, rng)), 15, None, 0, 1 / FPS))
+    _, g, filt = det._history[-1]
+    seen = det._excess_sigmas(filt, g, 300.0, 200.0)
+    assert 2.0 <= seen < 4.0, seen
+    assert d.confirms(300.0, 200.0, need) == (need == 2.0)
+    assert d.confirms(300.0, 200.0) is True  # k_support (2) unless told
