@@ -36,8 +36,8 @@ def _phase(jumps: np.ndarray) -> int | None:
         return None
     per = jumps[:n].reshape(-1, BLOCK).mean(axis=0)
     k = int(np.argmax(per))
-    if per[k] < MIN_CONTRAST * float(np.median(np.delete(per, k))):
-        return None
+    if not per[k] > MIN_CONTRAST * float(np.median(np.delete(per, k))):
+        return None  # (also for two identical frames: no noise, no grid to read)
     return (k + 1) % BLOCK  # the jump lies between column k and k+1: a block starts at k+1
 
 

@@ -64,6 +64,7 @@ def _diff(a, b):
 def test_grid_is_found_in_jpeg_noise_where_it_lies_and_not_in_raw_noise(tmp_path):
     raw = _noise(2)
     assert block_phase(_diff(raw[1], raw[0])) is None  # white sensor noise: no blocks
+    assert block_phase(_diff(raw[0], raw[0])) is None  # a repeated frame: nothing to read
     for q in (90, 75):
         a, b = (_jpeg(im, q) for im in raw)
         assert block_phase(_diff(b, a)) == (0, 0)
