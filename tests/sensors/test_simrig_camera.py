@@ -105,28 +105,53 @@ def test_recoil_smear_gives_one_hit_nearer_its_start():
     # 28/30 with hits at onset (the first frame only), 29/30 when they waited for the pulse's end
     assert len(pairs) >= 28
     # A smear the detector rejects in its first frame is reported from the next one, farther up
-    # the streak (see the xfail below). Most pulses must still be one hit near their start.
+    # the streak (see the long-streak test below). Most pulses must still be one hit near their start.
     assert false_hits <= 2
     to_start = np.array([p[3] for p in pairs])
     to_end = np.array([math.hypot(h.x - p.x, h.y - (p.y - 60.0)) for p, h, _, _ in pairs])
     assert np.mean(to_start < to_end) > 0.9
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "measured on seeds 3-12 (300 pulses, 160 px accelerating recoil, 30 fps, 20 ms exposure): no pulse gives "
-    "two hits any more (the latch follows the smear across the closed shutter), but 34 miss the 40 px bound. "
-    "14 (4.7 %) began while the shutter was closed (or < 1 ms before an exposure ended) and had moved > 40 "
-    "projector px by the first exposure that saw them: no camera can report their start, and this test's "
-    ">= 29/30 allows 3.3 %. 20 (6.7 %) are detection.py's: the first frame's long smear is rejected by its "
-    "shape tests (local_change 18, too_large 2; the dim fast end of an accelerating smear lies beyond the "
-    "measured streak end, in the ring), so the hit comes from the next frame, 15-24 ms late and ~40 px up"))
-def test_long_recoil_streak_gives_one_hit_at_its_start():
-    pulses = pulse_train(30, seed=3, recoil=160.0)
-    _, frames, hits = run_pulses(pulses)
-    assert any(any(s.is_streak for s in f.detections) for f in frames)
-    pairs, false_hits = match(pulses, hits, max_px=40.0)
-    assert len(pairs) >= 29 and false_hits == 0
-    assert np.median([p[3] for p in pairs]) < 8.0
+def _first_sight(p, frames, recoil):
+    """How far (projector px) an accelerating recoil beam had moved when the first
+    delivered exposure overlapping its pulse opened, and how long (s) they overlap."""
+    t1 = p.t_on_s + p.duration_s
+    for f in frames:
+        a, b = f.timing.t_start_s, f.timing.t_end_s
+        if b > p.t_on_s and a < t1:
+            u = max(0.0, (a - p.t_on_s) / p.duration_s)
+            return recoil * u * u, min(b, t1) - max(a, p.t_on_s)
+    return math.inf, 0.0
+
+
+def test_long_recoil_streak_gives_one_hit_at_its_start_where_a_camera_can_see_it():
+    """160 projector px of accelerating muzzle rise in a 25 ms pulse, 30 fps, 20 ms
+    exposure, seeds 3-12 (300 pulses). A pulse that began while the shutter was
+    closed had moved ~40 px by the first exposure that saw it, and one that began
+    under 1 ms before an exposure closed left a sliver no detector sees: no camera
+    reports their start (measured: 14 of 300, 11 and 3). Every other pulse is a hit
+    within 40 px of its start, and every pulse is one hit, never two. (Until the
+    latch followed a smear across the closed shutter and the ring allowed for the
+    dim fast end, 20 more were reported from their second frame.)"""
+    recoil = 160.0
+    visible = pulses_seen = n_pulses = 0
+    dist = []
+    for seed in range(3, 13):
+        pulses = pulse_train(30, seed=seed, recoil=recoil)
+        _, frames, hits = run_pulses(pulses)
+        assert any(any(s.is_streak for s in f.detections) for f in frames)
+        assert len(hits) == len(pulses), seed  # one hit a pulse
+        sight = [_first_sight(p, frames, recoil) for p in pulses]
+        seen = [p for p, (moved, overlap) in zip(pulses, sight) if moved <= 30.0 and overlap >= 0.001]
+        pairs, _ = match(seen, hits, max_px=40.0)
+        assert len(pairs) == len(seen), (seed, len(pairs), len(seen))
+        visible += len(seen)
+        n_pulses += len(pulses)
+        pulses_seen += len(match(pulses, hits, max_px=40.0)[0])
+        dist += [p[3] for p in pairs]
+    assert visible >= 0.85 * n_pulses  # (the case is not empty)
+    assert pulses_seen >= 0.95 * n_pulses
+    assert np.median(dist) < 8.0
 
 
 def test_dropped_frames_and_jitter_are_as_configured():
