@@ -8,8 +8,9 @@ across the edge). Tests that compare a pixel with its neighbours must then
 look only within its block. The grid is found, not assumed: noise jumps more
 across block edges than inside blocks (mean |difference| 1.6-1.7x at a webcam's
 q90, ~4.6x once OpenCV's writer has compressed the frames, 1.0 for raw
-frames), and a video that was cropped or scaled after decoding has its grid
-elsewhere or none.
+frames), and a video that was cropped after decoding has its grid elsewhere
+(found), one scaled after decoding blocks 12 or 16 px apart (no 8 px grid:
+none).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 BLOCK = 8
-MIN_CONTRAST = 1.3  # edge jumps / in-block jumps below which no grid is taken to be there
+MIN_CONTRAST = 1.3  # edge jumps / the largest in-block phase's below which no grid is taken to be there
 
 
 def block_phase(diff: np.ndarray) -> tuple[int, int] | None:
@@ -36,8 +37,14 @@ def _phase(jumps: np.ndarray) -> int | None:
         return None
     per = jumps[:n].reshape(-1, BLOCK).mean(axis=0)
     k = int(np.argmax(per))
-    if not per[k] > MIN_CONTRAST * float(np.median(np.delete(per, k))):
+    inside = float(np.max(np.delete(per, k)))  # one phase, well above every other
+    if not per[k] > MIN_CONTRAST * inside:
         return None  # (also for two identical frames: no noise, no grid to read)
+    # every 8th edge, not every 16th or 24th (a video scaled after decoding has its
+    # blocks 12 or 16 px apart, and an 8 px fold of them still shows a peak)
+    edges = jumps[k:n:BLOCK]
+    if np.mean(edges > MIN_CONTRAST * inside) < 0.8:
+        return None
     return (k + 1) % BLOCK  # the jump lies between column k and k+1: a block starts at k+1
 
 

@@ -140,8 +140,7 @@ class SpotDetector(SpotShape, SecondLook):
         floor = max(cfg.min_spread_dn**2, float(np.median(var)))
         z = np.zeros_like(mean)
         raw = np.stack([np.asarray(im, np.float32)[_SPARSE] for im in images])
-        self._pix_ratio = noise_ratio(raw, stack[(slice(None),) + _SPARSE])
-        self._blocks = block_phase(np.asarray(images[-1], np.float32) - np.asarray(images[0], np.float32))
+        self._learn_noise(raw, stack[(slice(None),) + _SPARSE], images[0], images[-1])
         self._bg = _Background(mean=mean, var=np.maximum(var, floor).astype(np.float32), excess=z, n=cfg.warmup_frames)
         self._refresh_excess(slice(None))
         self._last_gain = 1.0
@@ -151,16 +150,14 @@ class SpotDetector(SpotShape, SecondLook):
         below = self._dark(resid, self._bg.var_eff)
         if not changed:  # the whole video's reading: quiet frames only
             self.noise_tail.add(below)
-            if self.noise_tail.factor > 1.0:
-                self.noise_map.reference = self.noise_tail.rate
+            self.noise_map.reference = self.noise_tail.rate if self.noise_tail.factor > 1.0 else 0.0
         self.noise_map.add(below)
 
-    def tail_rise(self, x: float, y: float) -> tuple[float, bool]:
-        """How much the acceptance thresholds rise at (x, y) for the noise's measured tail:
-        the whole video's, times a cell's beyond it; and whether the cell's is 1 (then
-        a candidate under the raised k_peak may still be a spot, with ``k_tail_support``)."""
+    def tail_rise(self, x: float, y: float) -> tuple[float, float]:
+        """The thresholds' rise at (x, y) for the noise's tail: the whole video's times a
+        cell's beyond it, and the cell's alone (the part support cannot stand in for)."""
         local = self.noise_map.factor_at(x, y)
-        return self.noise_tail.factor * local, local == 1.0
+        return self.noise_tail.factor * local, local
 
     def spread(self) -> np.ndarray | None:
         """Current per-pixel background spread of the filtered image (for diagnostics)."""
@@ -282,7 +279,7 @@ class SpotDetector(SpotShape, SecondLook):
             self._bg = _Background(mean=filt.copy(), var=z, excess=z.copy(), n=1)
             self._sum2 = np.zeros(filt.shape, np.float64)
             self._samples = [(img[_SPARSE].astype(np.float32), filt[_SPARSE])]
-            self._first_raw = img.astype(np.float32)
+            self._first_raw = img.copy()  # (a driver may reuse its buffer)
             return
         self._samples.append((img[_SPARSE].astype(np.float32), filt[_SPARSE]))
         bg = self._bg
@@ -298,11 +295,15 @@ class SpotDetector(SpotShape, SecondLook):
             floor = max(cfg.min_spread_dn**2, 0.5 * float(np.median(var)))
             bg.var = np.maximum(var, floor).astype(np.float32)
             raw, flt = (np.stack(v) for v in zip(*self._samples))
-            self._pix_ratio = noise_ratio(raw, flt)
-            self._blocks = block_phase(img.astype(np.float32) - self._first_raw)
+            self._learn_noise(raw, flt, self._first_raw, img)
             del self._sum2, self._samples, self._first_raw
             self._refresh_excess(slice(None))
             self._last_gain = 1.0
+
+    def _learn_noise(self, raw, filt, first, last) -> None:
+        """The noise's correlation (sampled raw / filtered pixels) and JPEG grid (first, last frames)."""
+        self._pix_ratio = noise_ratio(raw, filt)
+        self._blocks = block_phase(np.asarray(last, np.float32) - np.asarray(first, np.float32))
 
     def _refresh_excess(self, rows) -> None:
         cfg = self.config
@@ -469,11 +470,10 @@ class SpotDetector(SpotShape, SecondLook):
                 continue
             gx, gy = bx + xa, by + ya
             sub_lab = labels[by: by + bh, bx: bx + bw] == i
-            # (between k_peak and k_peak x the noise tail's factor: a spot only with light
-            # in an adjacent exposure too, k_tail_support sigmas at its centre)
-            rise, soft = self.tail_rise(xa + bx + bw / 2, ya + by + bh / 2)
+            # (under the whole video's share of the rise: a spot with k_tail_support in its other exposure)
+            rise, local = self.tail_rise(xa + bx + bw / 2, ya + by + bh / 2)
             tail = score < cfg.k_peak * self.k_scale * rise
-            if score < cfg.k_peak * self.k_scale or (tail and not (soft and cfg.k_tail_support > 0)):
+            if score < cfg.k_peak * self.k_scale * (local if cfg.k_tail_support > 0 else rise):
                 reject(i, Reject.WEAK, score)
                 continue
             spot = self._measure(img, gain, level, gx, gy, bw, bh, area, score, sub_lab)

@@ -342,7 +342,7 @@ class HitLatch:
         a spot), else a noise blob: dropped, and reported as a rejected candidate."""
         s = tr.first
         confirms = getattr(dets, "confirms", None)
-        if confirms is not None and (confirms(s.x, s.y, s.support_k) if s.support_k else confirms(s.x, s.y)):
+        if confirms is not None and confirms(s.x, s.y, s.support_k):
             tr.provisional = False
             return
         rejected = getattr(dets, "rejected", None)

@@ -26,7 +26,7 @@ from scipy.special import gammaincinv, ndtri
 Z = 4.0  # level (in learned sigmas) whose exceedance rate is counted
 REFERENCE_RATE = 5.0e-5  # rate below -Z on once-compressed MJPG video: measured 4.0-5.1e-5 (plain, shooting, busy room; Gaussian 3.2e-5)
 MIN_SAMPLES = 400_000  # samples before the reading is used (~21 quiet frames of 640x480 on the grid)
-MAX_FACTOR = 1.3
+MAX_FACTOR = 1.3  # of one reading: the meter's, or a cell's beyond it (their product reaches 1.69)
 GRID = (slice(2, None, 4), slice(2, None, 4))  # every 4th pixel each way: past the 3x3 filter's reach
 CELL = (15, 20)  # grid samples per map cell (60 x 80 px)
 MAP_FRAMES = 60.0  # the map's memory (exponential, in frames)

@@ -70,6 +70,11 @@ def test_grid_is_found_in_jpeg_noise_where_it_lies_and_not_in_raw_noise(tmp_path
         assert block_phase(_diff(b, a)) == (0, 0)
         # cropped after decoding by 3 columns and 2 rows: blocks begin at 5 and 6
         assert block_phase(_diff(b, a)[2:, 3:]) == (5, 6)
+        # scaled after decoding (blocks 16 or 12 px apart): no 8 px grid
+        up = [cv2.resize(im, None, fx=f, fy=f, interpolation=cv2.INTER_LINEAR)[:480, :640] for im, f in ((a, 2.0), (b, 2.0))]
+        assert block_phase(_diff(up[1], up[0])) is None
+        up = [cv2.resize(im, None, fx=1.5, fy=1.5, interpolation=cv2.INTER_LINEAR)[:480, :640] for im in (a, b)]
+        assert block_phase(_diff(up[1], up[0])) is None
     a, b = _through_writer(raw, tmp_path / "noise.avi")
     assert block_phase(_diff(b, a)) == (0, 0)
     assert block_phase(_diff(b, a)[::-1, ::-1]) == (0, 0)  # upside down: 640 x 480 are whole blocks
@@ -133,11 +138,23 @@ def test_hot_pixels_through_the_writer_are_still_specks(tmp_path):
             ps.append((x, y))
         places.append(ps)
     dec = _through_writer(frames, tmp_path / "specks.avi")
-    det = SpotDetector(DetectorConfig())
-    det.prime(dec[:15])
-    assert det._blocks == (0, 0)
-    accepted = 0
-    for t in range(15, 18):
-        d = det.process(Frame(dec[t], t, None, 0))
-        accepted += sum(any(math.hypot(s.x - x, s.y - y) < 3 for s in d) for x, y in places[t - 15])
-    assert accepted <= 2, accepted  # of 90
+    verdicts = {}
+    for blocks_known in (True, False):
+        det = SpotDetector(DetectorConfig())
+        det.prime(dec[:15])
+        assert det._blocks == (0, 0)
+        if not blocks_known:
+            det._blocks = None
+        seen = []
+        for t in range(15, 18):
+            d = det.process(Frame(dec[t], t, None, 0))
+            for x, y in places[t - 15]:
+                if any(math.hypot(s.x - x, s.y - y) < 3 for s in d):
+                    seen.append("spot")
+                else:
+                    seen.append(next((c.reason for c in d.rejected if math.hypot(c.x - x, c.y - y) < 3), "none"))
+        verdicts[blocks_known] = seen
+    # the grid lets no hot pixel through that the 3x3 test alone stopped (measured:
+    # 75 specks and 14 in changed regions of 90 either way, none accepted)
+    assert verdicts[True].count("spot") <= verdicts[False].count("spot") + 1, verdicts
+    assert verdicts[True].count("spot") <= 2 and verdicts[True].count(Reject.SPECK) >= 60, verdicts[True]

@@ -185,7 +185,7 @@ def weak_onset_then(next_spot):
 
     def dets(i, spots):
         d = Detections(spots, frame_index=i)
-        d.confirms = lambda x, y: False
+        d.confirms = lambda x, y, need=0.0: False
         return d
 
     weak = Spot(300.0, 200.0, 50.0, 9, 5.6, (298, 198, 5, 5), 60.0, confirmed=False)

@@ -140,7 +140,9 @@ def test_long_recoil_streak_gives_one_hit_at_its_start_where_a_camera_can_see_it
         pulses = pulse_train(30, seed=seed, recoil=recoil)
         _, frames, hits = run_pulses(pulses)
         assert any(any(s.is_streak for s in f.detections) for f in frames)
-        assert len(hits) == len(pulses), seed  # one hit a pulse
+        assert len(hits) == len(pulses), seed  # one hit a pulse ...
+        in_time, extra = match(pulses, hits, max_px=math.inf, max_s=0.05)
+        assert len(in_time) == len(pulses) and extra == 0, seed  # ... each within 50 ms of its own
         sight = [_first_sight(p, frames, recoil) for p in pulses]
         seen = [p for p, (moved, overlap) in zip(pulses, sight) if moved <= 30.0 and overlap >= 0.001]
         pairs, _ = match(seen, hits, max_px=40.0)

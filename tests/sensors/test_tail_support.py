@@ -42,10 +42,13 @@ def _mjpg(img):
     return cv2.imdecode(cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])[1], cv2.IMREAD_GRAYSCALE)
 
 
-def dim_run(exposures=2, heavy=True, config=None, amplitude=7.5, then=8.0):
+def dim_run(exposures=2, heavy=True, config=None, amplitude=7.5, then=8.0, cell=1.0, light_step=1.0):
     """Per place: a fresh detector, a dim dot from frame ONSET for ``exposures``
     frames (``amplitude``, then ``then``: a pulse that began late in its first
-    exposure). Returns [(hits, scores at the onset, rejected reasons near it)]."""
+    exposure). ``cell``: the noise map's reading there (beyond the video's tail);
+    ``light_step``: the room's light from the frame before ONSET on (a step trips
+    the guard). Returns [(hits, scores at the onset, rejected reasons near it,
+    support_k of the onset's spots)]."""
     scene = SpotScene(noise_sd=2.0, seed=1)
     rng = np.random.default_rng(5)
     out = []
@@ -54,54 +57,90 @@ def dim_run(exposures=2, heavy=True, config=None, amplitude=7.5, then=8.0):
         det.prime([_mjpg(finish(scene.background(i), 2.0, rng)) for i in range(15)])
         if heavy:
             det.noise_tail = HeavyTail()
-        latch, hits, scores, reasons = HitLatch(), [], [], set()
+        if cell != 1.0:
+            det.noise_map.factor_at = lambda x, y: cell
+        latch, hits, scores, reasons, support = HitLatch(), [], [], set(), []
         for i in range(15, ONSET + 4):
-            img = scene.background(i)
+            img = scene.background(i) * np.float32(light_step if i >= ONSET - 1 else 1.0)
             if ONSET <= i < ONSET + exposures:
                 add_gaussian_spot(img, x, y, amplitude if i == ONSET else then, 1.3)
             frame = Frame(_mjpg(finish(img, 2.0, rng)), i, None, int(i * 1e9 / FPS), 1 / FPS)
             d = det.process(frame)
             if i == ONSET:
                 scores += [s.sigma_score for s in d if math.hypot(s.x - x, s.y - y) < 3]
+                support += [s.support_k for s in d if math.hypot(s.x - x, s.y - y) < 3]
                 scores += [c.sigma_score for c in d.rejected if math.hypot(c.x - x, c.y - y) < 3]
             hits += latch.update(d, frame)
             reasons |= {c.reason for c in d.rejected if math.hypot(c.x - x, c.y - y) < 3}
-        out.append((hits + latch.flush(), scores, reasons))
+        out.append((hits + latch.flush(), scores, reasons, support))
     return out
 
 
-def _in_the_tail_zone(runs):
+def _in_the_tail_zone(runs, lo=1.0, hi=1.3):
     """The runs whose onset scored between k_peak and the raised k_peak (what this file
     is about; noise scatters a dim dot's score by ~+-0.7 sigma): at least half of them."""
     k = DetectorConfig().k_peak
-    zone = [(p, r) for p, r in zip(PLACES, runs) if len(r[1]) == 1 and k <= r[1][0] < 1.3 * k]
+    zone = [(p, r) for p, r in zip(PLACES, runs) if len(r[1]) == 1 and lo * k <= r[1][0] < hi * k]
     assert len(zone) >= len(runs) // 2, [r[1] for r in runs]
     return zone
 
 
 def test_a_dim_pulse_over_two_exposures_is_one_hit_at_its_onset():
-    for (x, y), (hits, _, _) in _in_the_tail_zone(dim_run(exposures=2)):
+    for (x, y), (hits, _, _, _) in _in_the_tail_zone(dim_run(exposures=2)):
         assert [h.onset_index for h in hits] == [ONSET], hits
         assert math.hypot(hits[0].x - x, hits[0].y - y) < 1.0  # (a 6-sigma dot: its centroid scatters ~0.2-0.5 px)
 
 
 def test_a_blob_of_one_exposure_is_no_hit():
-    for _, (hits, _, reasons) in _in_the_tail_zone(dim_run(exposures=1)):
+    for _, (hits, _, reasons, _) in _in_the_tail_zone(dim_run(exposures=1)):
         assert hits == [] and Reject.UNCONFIRMED in reasons, (hits, reasons)
 
 
 def test_without_the_support_rule_the_raised_threshold_turns_it_down():
-    for _, (hits, _, reasons) in _in_the_tail_zone(dim_run(exposures=2, config=DetectorConfig(k_tail_support=0.0))):
+    for _, (hits, _, reasons, _) in _in_the_tail_zone(dim_run(exposures=2, config=DetectorConfig(k_tail_support=0.0))):
         # (its second exposure may clear the raised threshold on its own: a hit a frame late)
         assert ONSET not in [h.onset_index for h in hits] and Reject.WEAK in reasons, (hits, reasons)
 
 
 def test_with_the_cameras_own_noise_one_exposure_is_a_hit():
-    """Where the tail is the camera's (the meter at 1) nothing changes: the same
-    dot clears k_peak and k_confirm in its one exposure."""
-    for hits, scores, _ in dim_run(exposures=1, heavy=False, amplitude=11.0):
-        assert scores[0] >= DetectorConfig().k_confirm
+    """Where the tail is the camera's (the meter at 1) nothing changes: a dot that
+    clears k_confirm (6.0, under the 7.15 a heavy tail would raise k_peak to) is a
+    hit from its one exposure, asked for no support."""
+    runs = dim_run(exposures=1, heavy=False, amplitude=8.5)
+    k = DetectorConfig()
+    zone = [r for r in runs if len(r[1]) == 1 and k.k_confirm <= r[1][0] < 1.3 * k.k_peak]
+    assert len(zone) >= 2, [r[1] for r in runs]
+    for hits, scores, _, support in zone:
+        assert support == [0.0]
         assert [h.onset_index for h in hits] == [ONSET], hits
+
+
+def test_where_the_cell_reads_more_than_the_video_its_share_is_not_waived():
+    """Changed content (the map's cell above the video's own tail: 1.2 here) keeps
+    its rise: under k_peak x the cell's reading a dot is weak, support or not; above
+    it and under the whole rise (x 1.3 more) it needs its other exposure."""
+    k = DetectorConfig().k_peak
+    runs = dim_run(exposures=2, cell=1.2, amplitude=8.0)
+    weak = [r for r in runs if k <= r[1][0] < 1.2 * k]
+    supported = [r for r in runs if 1.2 * k <= r[1][0] < 1.56 * k]
+    assert weak and supported, [r[1] for r in runs]
+    for hits, _, reasons, _ in weak:
+        assert ONSET not in [h.onset_index for h in hits] and Reject.WEAK in reasons
+    for hits, _, _, support in supported:
+        assert support == [DetectorConfig().k_tail_support]
+        assert [h.onset_index for h in hits] == [ONSET], hits
+
+
+def test_while_the_light_guard_settles_such_a_dot_is_no_strong_onset():
+    """The guard's look (a light switched on: the background distrusted) takes only
+    onsets strong enough to need no other exposure; one under the raised k_peak
+    needs its other exposure, so there it is no hit (it was, from one exposure)."""
+    k = DetectorConfig()
+    runs = dim_run(exposures=1, light_step=1.25, amplitude=8.0)
+    zone = [r for r in runs if len(r[1]) == 1 and k.k_confirm <= r[1][0] < 1.3 * k.k_peak]
+    assert len(zone) >= 2, [r[1] for r in runs]
+    for hits, _, reasons, _ in zone:
+        assert hits == [] and Reject.UNCONFIRMED in reasons, (hits, reasons)
 
 
 @pytest.mark.parametrize("need", [2.0, 4.0])
