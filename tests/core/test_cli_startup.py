@@ -27,3 +27,15 @@ def test_registering_every_command_imports_no_heavy_library():
     loaded = set(out["loaded"])
     assert "motorlab_analysis.commands.report" in loaded and "deathstar.commands.simulate" in loaded
     assert sorted(m for m in HEAVY if m in loaded) == []
+
+
+def test_output_into_a_closed_pipe_ends_without_a_traceback():
+    """`platform plugins | head -1`: the reader goes away after a line; the command
+    stops quietly (exit 1, "anything else") instead of printing a BrokenPipeError."""
+    p = subprocess.Popen([sys.executable, "-m", "motorlab.cli", "plugins"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, bufsize=0)
+    p.stdout.read(1)  # the first byte of the table, then hang up
+    p.stdout.close()
+    _, err = p.communicate(timeout=120)
+    assert b"Traceback" not in err and b"BrokenPipe" not in err, err.decode()
+    assert p.returncode in (0, 1)
