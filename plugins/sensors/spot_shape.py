@@ -61,7 +61,7 @@ class SpotShape:
         if len(self._history) < 2 or self._continues_last(spot):
             return True
         _, g_then, then = self._history[-2]
-        return self._excess_sigmas(then, g_then, spot.x, spot.y) >= max(cfg.k_support, spot.support_k)
+        return self._excess_sigmas(then, g_then, spot.x, spot.y, local=spot.support_k > 0) >= max(cfg.k_support, spot.support_k)
 
     def _stepped(self, bbox) -> bool:
         """Whether the surroundings of the component at ``bbox`` changed, since the
@@ -72,16 +72,25 @@ class SpotShape:
         (_, g_then, then), (_, g_now, now) = self._history[0], self._history[-1]
         return stepped_uniformly(now, then, g_now / g_then, self._bg.var, bbox, 2.5 * self.config.spot_sigma_px[1] + 2.0)
 
-    def _excess_sigmas(self, filt, gain, x: float, y: float) -> float:
+    def _excess_sigmas(self, filt, gain, x: float, y: float, local: bool = False) -> float:
+        """(filt - gain x mean) at (x, y) in sigmas; ``local``: above the median of the same
+        5-7 px out (light of its own, not a picture the background lags: a light just
+        switched, content just shown, lift a whole neighbourhood)."""
         bg = self._bg
         yi, xi = _pixel(filt.shape, x, y)
-        return float(filt[yi, xi] - gain * bg.mean[yi, xi]) / float(np.sqrt(max(bg.var_eff[yi, xi], 1e-6)))
+        level = 0.0
+        if local:
+            y0, x0 = max(0, yi - 7), max(0, xi - 7)
+            win = filt[y0: yi + 8, x0: xi + 8] - np.float32(gain) * bg.mean[y0: yi + 8, x0: xi + 8]
+            ring = np.maximum(np.abs(np.arange(y0, y0 + win.shape[0]) - yi)[:, None], np.abs(np.arange(x0, x0 + win.shape[1]) - xi)[None, :]) >= 5
+            level = float(median(win[ring]))
+        return float(filt[yi, xi] - gain * bg.mean[yi, xi] - level) / float(np.sqrt(max(bg.var_eff[yi, xi], 1e-6)))
 
     def _confirms_in(self, resid):
         """(x, y[, need]) -> whether this exposure has ``k_support`` (or ``need``) sigmas
         at that pixel (``resid`` = filtered - gain x mean): the latch's second look at a weak onset."""
         k = self.config.k_support
-        return lambda x, y, need=0.0: self._excess_sigmas(resid, 0.0, x, y) >= max(k, need)
+        return lambda x, y, need=0.0: self._excess_sigmas(resid, 0.0, x, y, local=need > 0) >= max(k, need)
 
     def _pixel_sd(self, yi: int, xi: int) -> float:
         """The raw pixel's spread the ring tests assume: its own, but never far above

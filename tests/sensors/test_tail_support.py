@@ -42,7 +42,7 @@ def _mjpg(img):
     return cv2.imdecode(cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])[1], cv2.IMREAD_GRAYSCALE)
 
 
-def dim_run(exposures=2, heavy=True, config=None, amplitude=7.5, then=8.0, cell=1.0, light_step=1.0):
+def dim_run(exposures=2, heavy=True, config=None, amplitude=7.5, then=8.0, cell=1.0, light_step=1.0, lift=0.0):
     """Per place: a fresh detector, a dim dot from frame ONSET for ``exposures``
     frames (``amplitude``, then ``then``: a pulse that began late in its first
     exposure). ``cell``: the noise map's reading there (beyond the video's tail);
@@ -64,6 +64,9 @@ def dim_run(exposures=2, heavy=True, config=None, amplitude=7.5, then=8.0, cell=
             img = scene.background(i) * np.float32(light_step if i >= ONSET - 1 else 1.0)
             if ONSET <= i < ONSET + exposures:
                 add_gaussian_spot(img, x, y, amplitude if i == ONSET else then, 1.3)
+            if lift and i == ONSET + 1:  # the neighbourhood lifted, no spot (content shown, a lamp's glow)
+                yi, xi = int(y), int(x)
+                img[yi - 15: yi + 16, xi - 15: xi + 16] += np.float32(lift)
             frame = Frame(_mjpg(finish(img, 2.0, rng)), i, None, int(i * 1e9 / FPS), 1 / FPS)
             d = det.process(frame)
             if i == ONSET:
@@ -94,6 +97,16 @@ def test_a_dim_pulse_over_two_exposures_is_one_hit_at_its_onset():
 def test_a_blob_of_one_exposure_is_no_hit():
     for _, (hits, _, reasons, _) in _in_the_tail_zone(dim_run(exposures=1)):
         assert hits == [] and Reject.UNCONFIRMED in reasons, (hits, reasons)
+
+
+def test_a_lifted_neighbourhood_in_the_next_exposure_is_no_support():
+    """Support is light of its own: a whole neighbourhood lifted in the next exposure
+    (content just shown, a light switched: the background lags) holds the dot's
+    centre well above 4 sigmas but no spot; measured against its ring it confirms
+    nothing (with the bare centre it did: a false hit after a switch, busy room 53)."""
+    runs = dim_run(exposures=1, lift=6.0)
+    for _, (hits, _, reasons, _) in _in_the_tail_zone(runs):
+        assert ONSET not in [h.onset_index for h in hits], hits
 
 
 def test_without_the_support_rule_the_raised_threshold_turns_it_down():
