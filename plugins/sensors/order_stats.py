@@ -35,3 +35,9 @@ def percentile(x: np.ndarray, q: float):
     d = b - a
     # numpy's _lerp: from the nearer end, so t = 1 gives b exactly
     return b - d * (1 - t) if t >= 0.5 else a + d * t
+
+
+def robust_sd(x: np.ndarray, centre) -> float:
+    """1.4826 x the median absolute deviation of ``x`` from ``centre``: the sd of
+    Gaussian noise, unmoved by the few samples that are something else."""
+    return 1.4826 * float(median(np.abs(x - centre)))

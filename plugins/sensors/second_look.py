@@ -97,9 +97,8 @@ class SecondLook:
         spots = self._components(img, resid, level, gain, (0, 0, W, H), rejected, busy_at=self._change.moving_at, back=1)
         strong = []
         for s in spots:
-            # (one under the raised k_peak of a heavy noise tail needs its other exposure,
-            # which the guard cannot offer: no strong onset)
-            if s.sigma_score >= self.config.k_confirm * self.k_scale and not s.support_k:
+            # (the guard distrusts the background that would confirm a weaker one)
+            if self._strong(s):
                 s.frame_level, s.confirmed = True, True
                 strong.append(s)
             else:

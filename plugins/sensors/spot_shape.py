@@ -9,7 +9,7 @@ from scipy.ndimage import map_coordinates
 
 from .block_grid import block_span
 from .detection_types import Reject, Spot
-from .order_stats import median, percentile
+from .order_stats import median, percentile, robust_sd
 from .uniform_step import stepped_uniformly
 
 
@@ -54,14 +54,18 @@ class SpotShape:
         (a pulse that began in it too dim to be a spot). Else the latch waits for the
         next exposure (``Detections.confirms``)."""
         cfg = self.config
-        # (not raised with the noise tail: where k_peak rose, its rise already did this
-        # job, and a spot below the raised k_peak needs the stronger support_k)
-        if spot.sigma_score >= cfg.k_confirm * self.k_scale and not spot.support_k:
+        if self._strong(spot):
             return True
         if len(self._history) < 2 or self._continues_last(spot):
             return True
         _, g_then, then = self._history[-2]
         return self._excess_sigmas(then, g_then, spot.x, spot.y, local=spot.support_k > 0) >= max(cfg.k_support, spot.support_k)
+
+    def _strong(self, spot: Spot) -> bool:
+        """Whether an onset is strong enough to need no other exposure: ``k_confirm``
+        (not raised with the noise tail: where k_peak rose, its rise already did this
+        job), unless it lies under the raised k_peak (``support_k``: it needs one)."""
+        return spot.sigma_score >= self.config.k_confirm * self.k_scale and not spot.support_k
 
     def _stepped(self, bbox) -> bool:
         """Whether the surroundings of the component at ``bbox`` changed, since the
@@ -151,7 +155,7 @@ class SpotShape:
             return Reject.RING
         yi, xi = _pixel(img.shape, spot.x, spot.y)
         sd_pix = self._pixel_sd(yi, xi)
-        spread = 1.4826 * float(median(np.abs(ring - m)))
+        spread = robust_sd(ring, m)
         # JPEG rings round a bright dot in proportion to its contrast (0.02-0.03 of the
         # peak): allowed on top of the noise (a re-encoded video lost 3 % of its dots here)
         ringing = cfg.jpeg_ringing * self._ringing_scale * top
@@ -169,7 +173,7 @@ class SpotShape:
             was = then[y0:y1, x0:x1][sel].astype(np.float32) * np.float32(gain / g_then)
             diff = img[y0:y1, x0:x1][sel].astype(np.float32) - was
             md = float(median(diff))
-            sd_diff = 1.4826 * float(median(np.abs(diff - md)))
+            sd_diff = robust_sd(diff, md)
             # on changed surroundings (the local level far from the learned screen)
             # only content that holds really still may carry a spot
             own = spot.flux / float(cfg.local_px * cfg.local_px)  # the spot's own light in the local level

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .order_stats import median
+from .order_stats import median, robust_sd
 
 REACH_PX = 12  # how far round the spot the difference's spread is measured (the change mask's beside_px)
 NEAR_PX = 4  # how far round it no sample may leave the step (beyond: content's own edge may lie there)
@@ -44,7 +44,7 @@ def stepped_uniformly(now: np.ndarray, then: np.ndarray, ratio: float, var: np.n
     # samples and the spot's own pixel's variance tell at a quarter of the cost
     sub = d[::2, ::2].ravel()
     sd0 = float(np.sqrt(2.0 * var[min(H - 1, y + h // 2), min(W - 1, x + w // 2)]))
-    if 1.4826 * float(median(np.abs(sub - median(sub)))) > 2.0 * K_SPREAD * sd0:
+    if robust_sd(sub, median(sub)) > 2.0 * K_SPREAD * sd0:
         return False
     c = int(np.ceil(core_px))
     keep = np.ones(d.shape, bool)
